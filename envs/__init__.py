@@ -1,0 +1,1 @@
+"""Worlds for hfa-marl: the foraging testbed."""

@@ -1,0 +1,147 @@
+"""Homogeneous groups: one shared, immutable HFA broadcast to many agents.
+
+A :class:`Group` owns the runtime state of its agents (current state at each level,
+done flags, one random stream per agent) and turns observations into actions, through
+PettingZoo dicts (``act``) or the batched core's arrays (``act_array``). Several groups
+with different behaviors can share one env; each picks its own agents' rows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from hfa_marl.errors import GroundingError
+from hfa_marl.library import Library, load_library
+from hfa_marl.model import HFA
+from hfa_marl.rng import agent_keys
+from hfa_marl.runtime import Runner
+from hfa_marl.vectorized import VectorRuntime
+
+
+def resolve_behavior(behavior: HFA | str, library: Mapping[str, HFA] | None) -> HFA:
+    if isinstance(behavior, HFA):
+        return behavior
+    if isinstance(behavior, str):
+        lib = library if library is not None else load_library()
+        try:
+            return lib[behavior]
+        except KeyError as err:
+            raise GroundingError(err.args[0]) from None
+    raise GroundingError(
+        f"behavior must be an HFA or a library name, got {type(behavior).__name__}"
+    )
+
+
+class Group:
+    """Runs ``behavior`` on ``agents`` of ``env`` (default: all of its agents).
+
+    ``vectorized=False`` runs the reference runtime once per agent: the yardstick the
+    vectorized runtime is tested against (same actions, tick for tick, given the same
+    ``reset`` seed, stochastic leaves included).
+    """
+
+    def __init__(
+        self,
+        behavior: HFA | str,
+        env: object,
+        *,
+        agents: Sequence[str] | None = None,
+        bind: Mapping[str, str] | None = None,
+        stochastic: bool = True,
+        vectorized: bool = True,
+        library: Library | Mapping[str, HFA] | None = None,
+    ):
+        self.behavior = resolve_behavior(behavior, library)
+        self.env = env
+        world = getattr(env, "unwrapped", env)
+        possible = list(getattr(world, "possible_agents", None) or
+                        getattr(env, "possible_agents", None) or [])
+        if agents is None:
+            if not possible:
+                raise GroundingError(
+                    "this env lists no possible_agents; pass agents=[...] explicitly"
+                )
+            agents = possible
+        self.agents = list(agents)
+        if len(set(self.agents)) != len(self.agents):
+            raise GroundingError("a group's agents must be distinct")
+        if possible:
+            pos = {a: i for i, a in enumerate(possible)}
+            unknown = [a for a in self.agents if a not in pos]
+            if unknown:
+                raise GroundingError(
+                    f"agents {unknown[:5]} are not agents of this env "
+                    f"(it has {len(possible)}: {possible[:3]}...)"
+                )
+            #: row of each of the group's agents in the batched core's arrays
+            self.indices = np.array([pos[a] for a in self.agents], dtype=np.intp)
+        else:
+            self.indices = np.arange(len(self.agents))
+        self.bind = dict(bind or {})
+        self.stochastic = stochastic
+        self.vectorized = vectorized
+        if vectorized:
+            self._vec = VectorRuntime(
+                self.behavior, world, bind=self.bind, stochastic=stochastic
+            )
+        else:
+            self._runners = [
+                Runner(self.behavior, world, bind=self.bind, stochastic=stochastic)
+                for _ in self.agents
+            ]
+        self._slot = {a: i for i, a in enumerate(self.agents)}
+        self.reset()
+
+    def __len__(self) -> int:
+        return len(self.agents)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start every agent over; ``seed`` fixes each agent's random stream."""
+        keys = agent_keys(seed, len(self.agents))
+        self.keys = keys
+        if self.vectorized:
+            self._vec.reset(keys)
+        else:
+            for r, k in zip(self._runners, keys, strict=True):
+                r.reset(int(k))
+
+    def act_array(self, obs: np.ndarray) -> np.ndarray:
+        """Actions of the group's agents from the batched core's observation array
+        (one row per agent of the world); aligned with ``self.indices``."""
+        obs = np.asarray(obs)
+        rows = obs if self._covers_all(obs) else obs[self.indices]
+        return self._step(rows)
+
+    def _covers_all(self, obs: np.ndarray) -> bool:
+        return len(self.indices) == obs.shape[0] and bool(
+            np.array_equal(self.indices, np.arange(obs.shape[0]))
+        )
+
+    def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        """PettingZoo dict in, dict out, for the group's agents that are present."""
+        present = [a for a in self.agents if a in observations]
+        if not present:
+            return {}
+        rows = np.asarray(list(map(observations.__getitem__, present)))
+        if len(present) == len(self.agents):
+            actions = self._step(rows)
+        else:
+            idx = np.fromiter(map(self._slot.__getitem__, present), dtype=np.intp,
+                              count=len(present))
+            full = np.zeros((len(self.agents), rows.shape[1]), dtype=rows.dtype)
+            full[idx] = rows
+            actions = self._step(full, idx)
+        return dict(zip(present, actions.tolist(), strict=True))
+
+    def _step(self, rows: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        if self.vectorized:
+            return self._vec.step(rows, idx)
+        which = range(len(self.agents)) if idx is None else idx
+        return np.array([self._runners[i].step(rows[i]) for i in which], dtype=np.int64)
+
+    def paths(self, agent: str) -> list[str]:
+        """The agent's current state at each level, root first."""
+        i = self._slot[agent]
+        return self._vec.paths(i) if self.vectorized else self._runners[i].path()

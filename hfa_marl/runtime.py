@@ -1,0 +1,170 @@
+"""The reference runtime: one agent, the tick semantics of DESIGN.md, written plainly.
+
+It is the yardstick the vectorized runtime is tested against, and what the training
+session runs for library behaviors, so that what was demonstrated is what runs.
+
+One tick of a node (an HFA instance with its bindings)::
+
+    b = behavior(state)
+    start -> idle; done -> raise the done flag, idle; atomic -> b;
+    HFA -> the child ticks first and its action is ours
+    next = T[state](features, done=child's done flag)   # the flag it raised this tick
+    entering a different state whose behavior is an HFA resets that child
+    state = next
+
+So ``start`` and ``done`` cost one tick each, and a parent sees a child's done flag in
+the very tick the child performed ``done``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from hfa_marl.errors import GroundingError, ValidationError
+from hfa_marl.grounding import (
+    child_binding,
+    feature_columns,
+    schema_of,
+    state_actions,
+    top_binding,
+)
+from hfa_marl.model import DONE_BEHAVIOR, HFA, START, Constant, Function, Tree
+from hfa_marl.rng import DRAWS_PER_TICK, uniform
+
+
+class Node:
+    """One HFA instance of one agent: its current state and done flag."""
+
+    def __init__(
+        self,
+        hfa: HFA,
+        binding: Mapping[str, str],
+        columns: Sequence[str],
+        actions: Sequence[str],
+        depth: int = 0,
+    ):
+        if depth >= DRAWS_PER_TICK:
+            raise ValidationError(f"{hfa.name}: hierarchy deeper than {DRAWS_PER_TICK}")
+        self.hfa = hfa
+        self.binding = dict(binding)
+        self.depth = depth
+        self.cols = feature_columns(hfa, binding, columns)
+        self.actions = state_actions(hfa, actions)
+        self.idle = self.actions[0]
+        self.children: dict[int, Node] = {
+            i: Node(s.behavior, child_binding(binding, s.bindings), columns, actions,
+                    depth + 1)
+            for i, s in enumerate(hfa.states)
+            if isinstance(s.behavior, HFA)
+        }
+        self.state = 0
+        self.done = False
+
+    def reset(self) -> None:
+        """(Re)initialize: start state, done flag cleared."""
+        self.state = 0
+        self.done = False
+
+    def tick(self, row: Sequence[float], key: int, tick: int, stochastic: bool) -> int:
+        s = self.state
+        child = self.children.get(s)
+        if child is not None:
+            action = child.tick(row, key, tick, stochastic)
+        else:
+            if self.hfa.states[s].behavior == DONE_BEHAVIOR:
+                self.done = True
+            action = self.actions[s]
+        child_done = child.done if child is not None else False
+        nxt = self.next_state(row, child_done, key, tick, stochastic)
+        if nxt != s and nxt in self.children:
+            self.children[nxt].reset()
+        self.state = nxt
+        return action
+
+    def next_state(
+        self, row: Sequence[float], child_done: bool, key: int, tick: int,
+        stochastic: bool,
+    ) -> int:
+        t = self.hfa.transitions[self.state]
+        if isinstance(t, Constant):
+            return self.hfa.state_index(t.to)
+        x = [float(row[c]) for c in self.cols]
+        if isinstance(t, Tree):
+            tree = t.tree
+            leaf = tree.apply_one([*x, 1.0 if child_done else 0.0])
+            if stochastic:
+                u = uniform(key, tick * DRAWS_PER_TICK + self.depth)
+                cls = tree.draw(leaf, u)
+            else:
+                cls = int(tree.leaf_plurality_[leaf])
+            return self.hfa.state_index(str(tree.classes_[cls]))
+        if isinstance(t, Function):
+            feats = {f.name: v for f, v in zip(self.hfa.features, x, strict=True)}
+            return self._checked(t.fn(feats, child_done))
+        raise ValidationError(f"{self.hfa.name}: unknown transition {t!r}")
+
+    def _checked(self, name: object) -> int:
+        names = self.hfa.state_names
+        if name not in names:
+            raise ValidationError(
+                f"{self.hfa.name}: the transition function of state "
+                f"{names[self.state]!r} returned {name!r}; states: {list(names)}"
+            )
+        if name == START and self.hfa.states[self.state].behavior != DONE_BEHAVIOR:
+            raise ValidationError(
+                f"{self.hfa.name}: the transition function of state "
+                f"{names[self.state]!r} returned 'start'; only done may"
+            )
+        return names.index(name)
+
+    def path(self) -> list[str]:
+        """Current state names from this node down to the atomic level."""
+        out = [self.hfa.states[self.state].name]
+        child = self.children.get(self.state)
+        return out + child.path() if child is not None else out
+
+
+class Runner:
+    """Runs one behavior on one agent, one tick at a time.
+
+    ``runner.reset(key)`` starts it over with a random stream key (see
+    :mod:`hfa_marl.rng`); ``runner.step(row)`` takes the agent's observation row (all
+    world columns) and returns one action index.
+    """
+
+    def __init__(
+        self,
+        behavior: HFA,
+        world: object,
+        *,
+        bind: Mapping[str, str] | None = None,
+        stochastic: bool = True,
+    ):
+        if not isinstance(behavior, HFA):
+            raise GroundingError(f"expected an HFA, got {type(behavior).__name__}")
+        self.columns, self.actions = schema_of(world)
+        self.behavior = behavior
+        self.stochastic = stochastic
+        self.root = Node(behavior, top_binding(behavior, bind), self.columns, self.actions)
+        self.key = 0
+        self.ticks = 0
+
+    def reset(self, key: int | None = None) -> None:
+        def walk(n: Node) -> None:
+            n.reset()
+            for c in n.children.values():
+                walk(c)
+
+        walk(self.root)
+        self.key = int(key) if key is not None else 0
+        self.ticks = 0
+
+    def step(self, row: Sequence[float] | np.ndarray) -> int:
+        action = self.root.tick(row, self.key, self.ticks, self.stochastic)
+        self.ticks += 1
+        return action
+
+    def path(self) -> list[str]:
+        return self.root.path()

@@ -1,0 +1,536 @@
+"""Learning an HFA from demonstration.
+
+A :class:`TrainingSession` trains one new HFA. The trainer picks its states (atomic
+behaviors and library behaviors with bindings) and its selected features; each
+episode grounds the parameters to world targets. Every tick ``act`` performs the
+current state's behavior exactly as the runtime would (a library behavior ticks its
+own hierarchy), then applies the demonstrator's choice as the transition, recording
+``<S_i, f, S_j>`` and the default ``<S_j, f, S_j>`` on a change. ``f`` is what the
+runtime's transition function will see at that point: the selected features read at
+the start of the tick, and the done flag the child raised during it.
+
+Every example is appended to a JSON-lines log as it is made, so a session killed at
+any point resumes from its log with nothing lost.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hfa_marl.errors import GroundingError, HFAError, ValidationError
+from hfa_marl.features import DONE, Feature, FeatureKind, is_valid_name
+from hfa_marl.grounding import (
+    child_binding,
+    feature_columns,
+    schema_of,
+    state_actions,
+)
+from hfa_marl.model import (
+    DONE_BEHAVIOR,
+    HFA,
+    IDLE,
+    START,
+    Constant,
+    State,
+    Transition,
+    Tree,
+)
+from hfa_marl.rng import agent_keys
+from hfa_marl.runtime import Node
+from hfa_marl.tree import DecisionTree
+
+LOG_VERSION = 1
+
+Choice = str | None | Callable[[bool], str | None]
+
+
+@dataclass(frozen=True)
+class Example:
+    """One recorded transition ``<state, (features, done), next>`` with provenance."""
+
+    id: int
+    state: str
+    features: tuple[float, ...]
+    done: bool
+    next: str
+    episode: int
+    tick: int
+    default: bool = False  # the "keep doing S_j" example recorded after a change
+    correction: bool = False  # made while the learned HFA ran autonomously
+
+    def row(self) -> list[float]:
+        return [*self.features, 1.0 if self.done else 0.0]
+
+
+class TrainingSession:
+    """Train the HFA ``name`` from demonstrations.
+
+    ``states``: atomic behavior names, library behavior names, ``(name, bindings)``
+    pairs such as ``("go-to", {"A": "nearest-food"})``, or :class:`State` objects
+    (to choose the state's name). ``done`` is always available. ``features``: the
+    HFA's selected features, names (their kind is read from the world at ``start``)
+    or ``(name, kind)`` pairs, parameterized ones included (``distance-to(A)``).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        states: Sequence[str | tuple | State | Mapping],
+        features: Sequence[str | Feature | tuple[str, str]],
+        parameters: Sequence[str] = (),
+        library: Mapping[str, HFA] | None = None,
+        *,
+        log: str | Path | None = None,
+        seed: int | None = 0,
+        min_leaf: int = 1,
+        confidence: float = 0.25,
+        prune: bool = True,
+        description: str = "",
+    ):
+        if not is_valid_name(name):
+            raise ValidationError(f"session name {name!r} is not a valid behavior name")
+        self.name = name
+        self.parameters = tuple(parameters)
+        self.description = description
+        self.library = library
+        self.min_leaf, self.confidence, self.prune = min_leaf, confidence, prune
+        self.seed = seed
+        self._state_specs = [_spec(s) for s in states]
+        self.states = self._build_states()
+        self._feature_specs = [_feature_spec(f) for f in features]
+        self.features: tuple[Feature, ...] | None = self._known_features()
+        self._examples: list[Example] = []
+        self._removed: set[int] = set()
+        self._next_id = 0
+        self.episode = -1
+        self._episode_open = False
+        self._log_path = Path(log) if log is not None else None
+        if self._log_path is not None and self._log_path.exists() \
+                and self._log_path.stat().st_size > 0:
+            self._replay_log()
+        elif self._log_path is not None:
+            self._append({"type": "session", **self._header()})
+
+    # -- definition -------------------------------------------------------------------
+
+    def _build_states(self) -> tuple[State, ...]:
+        out = [State(START, IDLE)]
+        names: set[str] = {START}
+        raw = []
+        for spec in self._state_specs:
+            behavior = spec["behavior"]
+            lib = self.library
+            if lib is not None and behavior in lib:
+                b: str | HFA = lib[behavior]
+            elif behavior == DONE_BEHAVIOR:
+                continue
+            elif spec.get("bindings"):
+                raise ValidationError(
+                    f"session {self.name!r}: state {behavior!r} has bindings but is "
+                    "not a library behavior"
+                    + ("" if lib is None else f"; library: {sorted(lib)}")
+                )
+            else:
+                b = behavior
+            raw.append((spec, b))
+        counts: dict[str, int] = {}
+        for spec, _ in raw:
+            counts[spec["behavior"]] = counts.get(spec["behavior"], 0) + 1
+        for spec, b in raw:
+            sname = spec.get("name")
+            if sname is None:
+                sname = spec["behavior"]
+                if counts[sname] > 1:  # go-to twice: go-to-A, go-to-B
+                    sname = "-".join([sname, *spec.get("bindings", {}).values()])
+            if sname in names:
+                raise ValidationError(
+                    f"session {self.name!r}: two states named {sname!r}; give them "
+                    "names with State(name, behavior, bindings)"
+                )
+            names.add(sname)
+            out.append(State(sname, b, spec.get("bindings", {})))
+        out.append(State(DONE_BEHAVIOR, DONE_BEHAVIOR))
+        # check bindings and recursion now, with a throwaway HFA
+        HFA(self.name, tuple(out), (), tuple(Constant(s.name) if s.name != DONE_BEHAVIOR
+                                             else Constant(START) for s in out),
+            self.parameters)
+        return tuple(out)
+
+    def _known_features(self) -> tuple[Feature, ...] | None:
+        if all(k is not None for _, k in self._feature_specs):
+            return tuple(Feature(n, k) for n, k in self._feature_specs)
+        return None
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.states)
+
+    def _header(self) -> dict:
+        return {
+            "version": LOG_VERSION,
+            "name": self.name,
+            "states": self._state_specs,
+            "features": [list(f) for f in self._feature_specs],
+            "parameters": list(self.parameters),
+        }
+
+    # -- episodes ---------------------------------------------------------------------
+
+    def start(
+        self, env: object, agent: str | int = 0, bind: Mapping[str, str] | None = None
+    ) -> None:
+        """Begin an episode on ``agent`` of ``env``; ``bind`` grounds the parameters
+        for this episode only."""
+        if self._episode_open:
+            self.end_episode()
+        self.columns, self.actions = schema_of(env)
+        world = getattr(env, "unwrapped", env)
+        bind = dict(bind or {})
+        missing = [p for p in self.parameters if p not in bind]
+        if missing:
+            raise GroundingError(
+                f"session {self.name!r}: parameter(s) {missing} need a ground target "
+                "for this episode: start(..., bind={...})"
+            )
+        extra = [p for p in bind if p not in self.parameters]
+        if extra:
+            raise GroundingError(
+                f"session {self.name!r}: bind names {extra}, which are not its "
+                f"parameters {list(self.parameters)}"
+            )
+        self.binding = bind
+        if self.features is None:
+            kinds = dict(zip(self.columns, getattr(world, "column_kinds", ()),
+                             strict=False))
+            feats = []
+            for n, k in self._feature_specs:
+                if k is None:
+                    col = Feature(n, "continuous").ground(bind)
+                    if col not in kinds:
+                        raise GroundingError(
+                            f"session {self.name!r}: feature {n!r} grounds to {col!r}, "
+                            f"which the world does not have; columns: {list(self.columns)}"
+                        )
+                    k = kinds[col]
+                feats.append(Feature(n, k))
+            self.features = tuple(feats)
+        self._cols = feature_columns(_FeatureHolder(self.name, self.features), bind,
+                                     self.columns)
+        self._children: dict[int, Node] = {
+            i: Node(s.behavior, child_binding(bind, s.bindings), self.columns,
+                    self.actions, depth=1)
+            for i, s in enumerate(self.states) if isinstance(s.behavior, HFA)
+        }
+        self._action_of = state_actions(_StatesHolder(self.name, self.states),
+                                        self.actions)
+        self.agent = agent
+        self.episode += 1
+        self._episode_open = True
+        self.state = 0
+        self.done = False
+        self.tick = 0
+        self._key = int(agent_keys(
+            None if self.seed is None else [self.seed, self.episode], 1)[0])
+        self._append({"type": "episode", "episode": self.episode, "bind": bind,
+                      "features": [f.to_json() for f in self.features]})
+
+    @property
+    def current(self) -> str:
+        """The state the demonstrated HFA is in."""
+        return self.states[self.state].name
+
+    @property
+    def child_done(self) -> bool:
+        child = self._children.get(self.state)
+        return bool(child.done) if child is not None else False
+
+    def selected(self, row: Sequence[float] | np.ndarray) -> tuple[float, ...]:
+        """The selected feature values of an observation row, in order."""
+        return tuple(float(row[c]) for c in self._cols)
+
+    def act(self, obs_row: Sequence[float] | np.ndarray, choice: Choice = None) -> int:
+        """One tick: perform the current state, then take the demonstrator's choice.
+
+        ``choice`` is a state name, None (keep the current state), or a callable
+        ``choice(done) -> name | None`` called after the current behavior ticked, with
+        the done flag its child just raised. Returns the action index for the agent.
+        """
+        if not self._episode_open:
+            raise HFAError(f"session {self.name!r}: call start(env, agent) first")
+        s = self.state
+        child = self._children.get(s)
+        if child is not None:
+            action = child.tick(obs_row, self._key, self.tick, True)
+            done = bool(child.done)
+        else:
+            if self.states[s].behavior == DONE_BEHAVIOR:
+                self.done = True
+            action = self._action_of[s]
+            done = False
+        if callable(choice):
+            choice = choice(done)
+        if self.states[s].behavior == DONE_BEHAVIOR:
+            nxt = 0  # done always goes to start, whatever was pressed
+        elif choice is None:
+            nxt = s
+        else:
+            nxt = self._state_of(choice)
+        if nxt != s:
+            f = self.selected(obs_row)
+            self._record(s, f, done, nxt, default=False)
+            if self.states[nxt].behavior != DONE_BEHAVIOR and nxt != 0:
+                self._record(nxt, f, False, nxt, default=True)
+            if nxt in self._children:
+                self._children[nxt].reset()
+        self.state = nxt
+        self.tick += 1
+        return action
+
+    def _state_of(self, choice: str) -> int:
+        names = self.state_names
+        if choice not in names or choice == START:
+            raise ValidationError(
+                f"session {self.name!r}: {choice!r} is not a state the demonstrator "
+                f"can choose; choices: {[n for n in names if n != START]}"
+            )
+        return names.index(choice)
+
+    def _record(self, s: int, f: tuple[float, ...], done: bool, nxt: int,
+                default: bool, correction: bool = False) -> Example:
+        if self.states[s].behavior == DONE_BEHAVIOR:
+            # done -> start is fixed by the model; nothing to learn
+            return None  # type: ignore[return-value]
+        ex = Example(self._next_id, self.states[s].name, f, done,
+                     self.states[nxt].name, self.episode, self.tick, default, correction)
+        self._next_id += 1
+        self._examples.append(ex)
+        self._append({"type": "example", **_example_json(ex)})
+        return ex
+
+    def end_episode(self) -> None:
+        if self._episode_open:
+            self._append({"type": "end", "episode": self.episode, "ticks": self.tick})
+        self._episode_open = False
+
+    # -- examples ---------------------------------------------------------------------
+
+    @property
+    def examples(self) -> list[Example]:
+        """The examples in force, in the order they were made."""
+        return [e for e in self._examples if e.id not in self._removed]
+
+    def add_examples(self, examples: Iterable[Example]) -> None:
+        """Adopt examples made elsewhere (a replayed log, another session)."""
+        for e in examples:
+            ex = Example(**{**asdict(e), "id": self._next_id})
+            self._next_id += 1
+            self._examples.append(ex)
+            self._append({"type": "example", **_example_json(ex)})
+
+    # -- training ---------------------------------------------------------------------
+
+    def train(self) -> HFA:
+        """One tree per state from its examples; states never reached are dropped; the
+        parameters stay unbound."""
+        if self.features is None:
+            raise HFAError(
+                f"session {self.name!r}: feature kinds are unknown until start() "
+                "has seen the world, or give features as (name, kind) pairs"
+            )
+        examples = self.examples
+        reached = {START} | {e.next for e in examples}
+        kept = [s for s in self.states if s.name in reached]
+        by_state: dict[str, list[Example]] = {}
+        for e in examples:
+            by_state.setdefault(e.state, []).append(e)
+        kinds = [f.kind.value for f in self.features] + [FeatureKind.CATEGORICAL.value]
+        transitions: list[Transition] = []
+        for s in kept:
+            if s.behavior == DONE_BEHAVIOR:
+                transitions.append(Constant(START))
+                continue
+            exs = by_state.get(s.name, [])
+            if not exs:
+                transitions.append(Constant(s.name))  # never left it: stay put
+                continue
+            x = np.array([e.row() for e in exs], dtype=np.float64)
+            y = np.array([e.next for e in exs], dtype=object)
+            if len(set(y)) == 1:
+                transitions.append(Constant(str(y[0])))
+                continue
+            tree = DecisionTree(
+                kinds=kinds, stochastic=True, min_leaf=self.min_leaf,
+                confidence=self.confidence, prune=self.prune,
+            ).fit(x, y.astype(str))
+            transitions.append(Tree(tree))
+        return HFA(
+            name=self.name,
+            states=tuple(kept),
+            features=self.features,
+            transitions=tuple(transitions),
+            parameters=self.parameters,
+            description=self.description,
+        )
+
+    # -- the log ----------------------------------------------------------------------
+
+    @property
+    def log_path(self) -> Path | None:
+        return self._log_path
+
+    def _append(self, record: dict) -> None:
+        if self._log_path is None:
+            return
+        line = (json.dumps(record, separators=(",", ":")) + "\n").encode()
+        self._log_path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self._log_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            os.write(fd, line)  # one write per record: a kill leaves whole lines
+        finally:
+            os.close(fd)
+
+    def _replay_log(self) -> None:
+        path = self._log_path
+        assert path is not None
+        records = read_log(path)
+        header = records[0]
+        mine = self._header()
+        for key in ("name", "states", "features", "parameters"):
+            if header.get(key) != mine[key]:
+                raise ValidationError(
+                    f"{path}: line 1: {key}: the log was made by a different session "
+                    f"({header.get(key)!r} != {mine[key]!r})"
+                )
+        for lineno, r in enumerate(records[1:], 2):
+            kind = r.get("type")
+            try:
+                if kind == "episode":
+                    self.episode = int(r["episode"])
+                    if self.features is None:
+                        self.features = tuple(Feature(f["name"], f["kind"])
+                                              for f in r["features"])
+                elif kind == "example":
+                    ex = Example(
+                        id=int(r["id"]), state=str(r["state"]),
+                        features=tuple(float(v) for v in r["features"]),
+                        done=bool(r["done"]), next=str(r["next"]),
+                        episode=int(r["episode"]), tick=int(r["tick"]),
+                        default=bool(r.get("default", False)),
+                        correction=bool(r.get("correction", False)),
+                    )
+                    self._examples.append(ex)
+                    self._next_id = max(self._next_id, ex.id + 1)
+                elif kind == "remove":
+                    self._removed.update(int(i) for i in r["ids"])
+                elif kind == "restore":
+                    self._removed.difference_update(int(i) for i in r["ids"])
+                elif kind in ("end", "session"):
+                    pass
+                else:
+                    raise ValidationError(f"unknown record type {kind!r}")
+            except (KeyError, TypeError, ValueError) as err:
+                raise ValidationError(f"{path}: line {lineno}: bad record: {err}") from err
+
+    @classmethod
+    def resume(cls, log: str | Path, library: Mapping[str, HFA] | None = None,
+               **kwargs: Any) -> TrainingSession:
+        """Rebuild a session from its log alone."""
+        header = read_log(Path(log))[0]
+        return cls(
+            header["name"],
+            header["states"],
+            [tuple(f) if f[1] is not None else f[0] for f in header["features"]],
+            header.get("parameters", ()),
+            library,
+            log=log,
+            **kwargs,
+        )
+
+
+def read_log(path: Path) -> list[dict]:
+    """The records of a demonstration log. A torn last line (a kill mid-write) is
+    dropped from the file so that appending can go on."""
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise ValidationError(f"{path}: cannot read the log: {err.strerror}") from err
+    if data and not data.endswith(b"\n"):
+        cut = data.rfind(b"\n") + 1
+        with open(path, "r+b") as fh:
+            fh.truncate(cut)
+        data = data[:cut]
+    records = []
+    for lineno, line in enumerate(data.decode("utf-8", errors="strict").splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as err:
+            raise ValidationError(f"{path}: line {lineno}: invalid JSON: {err.msg}") from err
+        if not isinstance(rec, dict):
+            raise ValidationError(f"{path}: line {lineno}: expected an object")
+        records.append(rec)
+    if not records or records[0].get("type") != "session":
+        raise ValidationError(f"{path}: line 1: not a demonstration log (no header)")
+    if records[0].get("version") != LOG_VERSION:
+        raise ValidationError(
+            f"{path}: line 1: version: unknown log version {records[0].get('version')!r}"
+        )
+    return records
+
+
+def _example_json(ex: Example) -> dict:
+    d = asdict(ex)
+    d["features"] = list(ex.features)
+    return d
+
+
+def _spec(s: str | tuple | State | Mapping) -> dict:
+    if isinstance(s, State):
+        spec = {"name": s.name, "behavior": s.behavior_name}
+        if s.bindings:
+            spec["bindings"] = dict(s.bindings)
+        return spec
+    if isinstance(s, str):
+        return {"behavior": s}
+    if isinstance(s, tuple) and len(s) == 2 and isinstance(s[1], Mapping):
+        return {"behavior": str(s[0]), "bindings": dict(s[1])}
+    if isinstance(s, Mapping) and "behavior" in s:
+        return {k: (dict(v) if k == "bindings" else v) for k, v in s.items()
+                if k in ("name", "behavior", "bindings")}
+    raise ValidationError(
+        f"state {s!r}: expected a behavior name, (name, bindings), a State or "
+        "{'name':..., 'behavior':..., 'bindings':...}"
+    )
+
+
+def _feature_spec(f: str | Feature | tuple[str, str]) -> tuple[str, str | None]:
+    if isinstance(f, Feature):
+        return f.name, f.kind.value
+    if isinstance(f, str):
+        if f == DONE:
+            raise ValidationError("'done' is always available; do not select it")
+        Feature(f, "continuous")  # syntax check
+        return f, None
+    if isinstance(f, tuple | list) and len(f) == 2:
+        return Feature(f[0], f[1]).name, FeatureKind.parse(f[1]).value
+    raise ValidationError(f"feature {f!r}: expected a name or a (name, kind) pair")
+
+
+@dataclass(frozen=True)
+class _FeatureHolder:
+    name: str
+    features: tuple[Feature, ...]
+
+
+@dataclass(frozen=True)
+class _StatesHolder:
+    name: str
+    states: tuple[State, ...]

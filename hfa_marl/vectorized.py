@@ -1,0 +1,260 @@
+"""The vectorized runtime: one shared HFA advanced for many agents with numpy.
+
+The hierarchy is compiled once: every distinct (HFA, bindings, depth) becomes a
+:class:`CompiledNode` with its feature column indices, per-state action codes and
+transition functions (trees as the learner's flat arrays). Runtime state is two arrays
+per node, over all agents: the current state and the done flag. A tick walks the
+hierarchy once; at each node the agents are grouped by current state, and each group
+is handled by one numpy operation (perform, then transition), never one Python call
+per agent. The semantics are exactly those of :mod:`hfa_marl.runtime`, and so are the
+random draws (:mod:`hfa_marl.rng`), so both give the same actions tick for tick.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hfa_marl.errors import GroundingError, ValidationError
+from hfa_marl.grounding import (
+    child_binding,
+    feature_columns,
+    schema_of,
+    state_actions,
+    top_binding,
+)
+from hfa_marl.model import DONE_BEHAVIOR, HFA, START, Constant, Function, Tree
+from hfa_marl.rng import DRAWS_PER_TICK, uniforms
+
+_IDLE, _DONE, _ATOMIC, _HFA = 0, 1, 2, 3
+
+
+@dataclass(eq=False)
+class CompiledNode:
+    """One (HFA, bindings, depth) of a hierarchy, ready for array work."""
+
+    id: int
+    hfa: HFA
+    binding: dict[str, str]
+    depth: int
+    cols: np.ndarray
+    kind: list[int]
+    action: list[int]
+    child: list[CompiledNode | None]
+    # per state: ("const", to) | ("tree", tree, class->state, cols+done) | ("fn", ...)
+    trans: list[tuple] = field(default_factory=list)
+
+
+def compile_hierarchy(
+    behavior: HFA, columns: Sequence[str], actions: Sequence[str],
+    bind: Mapping[str, str] | None,
+) -> list[CompiledNode]:
+    """Every distinct node of the hierarchy, root first."""
+    nodes: list[CompiledNode] = []
+    cache: dict[tuple, CompiledNode] = {}
+
+    def build(hfa: HFA, binding: dict[str, str], depth: int) -> CompiledNode:
+        if depth >= DRAWS_PER_TICK:
+            raise ValidationError(f"{hfa.name}: hierarchy deeper than {DRAWS_PER_TICK}")
+        key = (id(hfa), tuple(sorted(binding.items())), depth)
+        if key in cache:
+            return cache[key]
+        acts = state_actions(hfa, actions)
+        node = CompiledNode(
+            id=len(nodes), hfa=hfa, binding=binding, depth=depth,
+            cols=np.asarray(feature_columns(hfa, binding, columns), dtype=np.intp),
+            kind=[], action=[], child=[],
+        )
+        cache[key] = node
+        nodes.append(node)
+        names = hfa.state_names
+        for i, s in enumerate(hfa.states):
+            if isinstance(s.behavior, HFA):
+                node.kind.append(_HFA)
+                node.action.append(-1)
+                node.child.append(
+                    build(s.behavior, child_binding(binding, s.bindings), depth + 1)
+                )
+            else:
+                node.kind.append(
+                    _IDLE if i == 0 else _DONE if s.behavior == DONE_BEHAVIOR else _ATOMIC
+                )
+                node.action.append(acts[i])
+                node.child.append(None)
+            t = hfa.transitions[i]
+            if isinstance(t, Constant):
+                node.trans.append(("const", names.index(t.to)))
+            elif isinstance(t, Tree):
+                cls_state = np.array(
+                    [names.index(str(c)) for c in t.tree.classes_], dtype=np.int64
+                )
+                node.trans.append(("tree", t.tree, cls_state))
+            elif isinstance(t, Function):
+                node.trans.append(("fn", t))
+            else:
+                raise ValidationError(f"{hfa.name}: unknown transition {t!r}")
+        return node
+
+    build(behavior, dict(bind or {}), 0)
+    return nodes
+
+
+class VectorRuntime:
+    """Runtime state of one behavior over ``n`` agents, advanced all at once."""
+
+    def __init__(
+        self,
+        behavior: HFA,
+        world: object,
+        *,
+        bind: Mapping[str, str] | None = None,
+        stochastic: bool = True,
+    ):
+        if not isinstance(behavior, HFA):
+            raise GroundingError(f"expected an HFA, got {type(behavior).__name__}")
+        self.columns, self.actions = schema_of(world)
+        self.behavior = behavior
+        self.stochastic = stochastic
+        self.nodes = compile_hierarchy(
+            behavior, self.columns, self.actions, top_binding(behavior, bind)
+        )
+        self.root = self.nodes[0]
+        self.n = 0
+        self.reset(np.zeros(0, dtype=np.uint64))
+
+    def reset(self, keys: np.ndarray) -> None:
+        """Start every agent over; ``keys`` are their random stream keys."""
+        self.keys = np.asarray(keys, dtype=np.uint64).copy()
+        self.n = len(self.keys)
+        self.state = [np.zeros(self.n, dtype=np.int64) for _ in self.nodes]
+        self.done = [np.zeros(self.n, dtype=bool) for _ in self.nodes]
+        self.ticks = np.zeros(self.n, dtype=np.uint64)
+        self._all = np.arange(self.n)
+
+    def step(self, obs: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """One tick for the agents ``idx`` (default: all); ``obs`` has one row per
+        agent of the runtime (all world columns). Returns their action indices."""
+        obs = np.asarray(obs)
+        if obs.ndim != 2 or obs.shape[0] != self.n or obs.shape[1] != len(self.columns):
+            raise ValueError(
+                f"observations must have shape ({self.n}, {len(self.columns)}), "
+                f"got {obs.shape}"
+            )
+        idx = self._all if idx is None else np.asarray(idx, dtype=np.intp)
+        actions = np.empty(self.n, dtype=np.int64)
+        self._tick(self.root, idx, obs, actions)
+        self.ticks[idx] += np.uint64(1)
+        return actions[idx]
+
+    # -- one node ----------------------------------------------------------------
+
+    def _tick(
+        self, node: CompiledNode, idx: np.ndarray, obs: np.ndarray, actions: np.ndarray
+    ) -> None:
+        state = self.state[node.id]
+        done = self.done[node.id]
+        st = state[idx]
+        n_states = len(node.kind)
+        # group the agents by current state once: positions (into idx) per state
+        if n_states == 1:
+            groups = [(0, np.arange(len(idx)))]
+        else:
+            order = np.argsort(st, kind="stable")
+            bounds = np.searchsorted(st[order], np.arange(n_states + 1))
+            groups = [
+                (k, order[bounds[k]:bounds[k + 1]])
+                for k in range(n_states)
+                if bounds[k + 1] > bounds[k]
+            ]
+        child_done = np.zeros(len(idx), dtype=bool)
+
+        # perform: children tick first, their action is ours
+        for k, pos in groups:
+            who = idx[pos]
+            kind = node.kind[k]
+            if kind == _HFA:
+                child = node.child[k]
+                self._tick(child, who, obs, actions)
+                child_done[pos] = self.done[child.id][who]
+            else:
+                if kind == _DONE:
+                    done[who] = True
+                actions[who] = node.action[k]
+
+        # transition, with the done flag each child raised this tick
+        nxt = st.copy()
+        for k, pos in groups:
+            t = node.trans[k]
+            if t[0] == "const":
+                nxt[pos] = t[1]
+                continue
+            who = idx[pos]
+            if t[0] == "tree":
+                _, tree, cls_state = t
+                x = np.empty((len(who), len(node.cols) + 1), dtype=np.float64)
+                x[:, :-1] = obs[who[:, None], node.cols]
+                x[:, -1] = child_done[pos]
+                leaves = tree.apply(x)
+                if self.stochastic:
+                    u = uniforms(
+                        self.keys[who],
+                        self.ticks[who] * np.uint64(DRAWS_PER_TICK) + np.uint64(node.depth),
+                    )
+                    cls = tree.draw_many(leaves, u)
+                else:
+                    cls = tree.leaf_plurality_[leaves]
+                nxt[pos] = cls_state[cls]
+            else:
+                nxt[pos] = self._function(node, k, t[1], obs[who][:, node.cols],
+                                          child_done[pos])
+
+        # entering a different HFA state resets that child, in bulk
+        changed = nxt != st
+        if changed.any():
+            for k in range(n_states):
+                child = node.child[k]
+                if child is None:
+                    continue
+                entering = idx[changed & (nxt == k)]
+                if len(entering):
+                    self.state[child.id][entering] = 0
+                    self.done[child.id][entering] = False
+        state[idx] = nxt
+
+    def _function(
+        self, node: CompiledNode, k: int, fn: Function, x: np.ndarray, child_done: np.ndarray
+    ) -> np.ndarray:
+        names = node.hfa.state_names
+        fnames = [f.name for f in node.hfa.features]
+        if fn.vectorized:
+            out = fn.fn({f: x[:, j] for j, f in enumerate(fnames)}, child_done)
+            out = list(out)
+        else:  # a plain callable: one call per agent (documented slow path)
+            out = [
+                fn.fn(dict(zip(fnames, row.tolist(), strict=True)), bool(d))
+                for row, d in zip(x, child_done, strict=True)
+            ]
+        lookup = {n: i for i, n in enumerate(names)}
+        is_done = node.hfa.states[k].behavior == DONE_BEHAVIOR
+        res = np.empty(len(out), dtype=np.int64)
+        for name in set(out):
+            if name not in lookup or (name == START and not is_done):
+                raise ValidationError(
+                    f"{node.hfa.name}: the transition function of state {names[k]!r} "
+                    f"returned {name!r}; states: {list(names)}"
+                    + ("" if name not in lookup else " (only done may go to start)")
+                )
+        res[:] = [lookup[n] for n in out]
+        return res
+
+    def paths(self, i: int) -> list[str]:
+        """Current state names of agent ``i`` from the root down (for display)."""
+        out = []
+        node: CompiledNode | None = self.root
+        while node is not None:
+            s = int(self.state[node.id][i])
+            out.append(node.hfa.states[s].name)
+            node = node.child[s]
+        return out
