@@ -37,6 +37,15 @@ def field(
     return value
 
 
+def no_extra(data: dict, allowed: set[str], path: str) -> None:
+    """Unknown fields are errors: a typo must not be silently ignored."""
+    extra = sorted(set(data) - allowed)
+    if extra:
+        raise ValidationError(
+            f"{path or '<root>'}: unknown field {extra[0]!r}; allowed: {sorted(allowed)}"
+        )
+
+
 def _tname(types: type | tuple[type, ...]) -> str:
     ts = types if isinstance(types, tuple) else (types,)
     names = {str: "a string", int: "an integer", float: "a number", list: "a list",
@@ -60,6 +69,8 @@ def hfa_from_json(
     lookup = resolve.__getitem__ if isinstance(resolve, Mapping) else resolve
     if not isinstance(data, dict):
         raise ValidationError("<root>: expected an object")
+    no_extra(data, {"schema", "name", "description", "parameters", "features", "states",
+                    "transitions"}, "")
     schema = field(data, "schema", int, "")
     if schema != SCHEMA_VERSION:
         raise ValidationError(
@@ -78,6 +89,7 @@ def hfa_from_json(
     for i, f in enumerate(field(data, "features", list, "")):
         fp = f"features[{i}]"
         fname = field(f, "name", str, fp)
+        no_extra(f, {"name", "kind"}, fp)
         kind = field(f, "kind", str, fp)
         if kind not in KINDS:
             raise ValidationError(
@@ -93,6 +105,7 @@ def hfa_from_json(
     for i, s in enumerate(raw_states):
         sp = f"states[{i}]"
         sname = field(s, "name", str, sp)
+        no_extra(s, {"name", "atomic", "hfa", "bindings"}, sp)
         has_atomic, has_hfa = "atomic" in s, "hfa" in s
         if has_atomic == has_hfa:
             raise ValidationError(f"{sp}: needs exactly one of 'atomic' or 'hfa'")
@@ -122,6 +135,8 @@ def hfa_from_json(
     for i, t in enumerate(raw_trans):
         tp = f"transitions[{i}]"
         kind = field(t, "kind", str, tp)
+        if kind in ("constant", "tree"):
+            no_extra(t, {"kind", "to"} if kind == "constant" else {"kind", "tree"}, tp)
         if kind == "constant":
             transitions.append(Constant(field(t, "to", str, tp)))
         elif kind == "tree":

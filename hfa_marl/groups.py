@@ -25,10 +25,11 @@ def resolve_behavior(behavior: HFA | str, library: Mapping[str, HFA] | None) -> 
         return behavior
     if isinstance(behavior, str):
         lib = library if library is not None else load_library()
-        try:
-            return lib[behavior]
-        except KeyError as err:
-            raise GroundingError(err.args[0]) from None
+        if behavior not in lib:
+            raise GroundingError(
+                f"behavior {behavior!r} is not in the library; known: {sorted(lib)}"
+            )
+        return lib[behavior]
     raise GroundingError(
         f"behavior must be an HFA or a library name, got {type(behavior).__name__}"
     )
@@ -58,6 +59,8 @@ class Group:
         world = getattr(env, "unwrapped", env)
         possible = list(getattr(world, "possible_agents", None) or
                         getattr(env, "possible_agents", None) or [])
+        if not possible and isinstance(getattr(world, "n_agents", None), int):
+            possible = list(range(world.n_agents))  # a batched core: rows are agents
         if agents is None:
             if not possible:
                 raise GroundingError(

@@ -1,0 +1,211 @@
+"""The behavior library: round trips, atomic saves, and every kind of bad file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hfa_marl import (
+    HFA,
+    DecisionTree,
+    HFAError,
+    Library,
+    LibraryError,
+    State,
+    Tree,
+    hand_written,
+    load_library,
+)
+from hfa_marl.library import dumps
+
+
+def goto() -> HFA:
+    rng = np.random.default_rng(0)
+    x = np.column_stack([rng.uniform(0, 10, 60), rng.uniform(-np.pi, np.pi, 60),
+                         np.zeros(60)])
+    y = np.where(x[:, 0] < 2, "done", np.where(np.abs(x[:, 1]) < 0.3, "forward",
+                                               np.where(x[:, 1] > 0, "left", "right")))
+    tree = DecisionTree(kinds=["continuous", "toroidal", "categorical"]).fit(x, y)
+    return hand_written(
+        "go-to",
+        [("forward", "forward"), ("left", "rotate-left"), ("right", "rotate-right"),
+         ("done", "done")],
+        [("distance-to(A)", "continuous"), ("angle-to(A)", "toroidal")],
+        {"start": "forward", "forward": Tree(tree), "left": Tree(tree),
+         "right": Tree(tree)},
+        parameters=["A"],
+    )
+
+
+def harvest(g: HFA) -> HFA:
+    return hand_written(
+        "harvest",
+        [State("go-to", g, {"A": "nearest-food"}), ("load", "load-food"),
+         ("done", "done")],
+        [("food-below-me", "continuous")],
+        {"start": "go-to", "go-to": "load", "load": "done"},
+    )
+
+
+@pytest.fixture
+def lib_dir(tmp_path: Path) -> Path:
+    g = goto()
+    Library([harvest(g)]).save(tmp_path / "lib")
+    return tmp_path / "lib"
+
+
+def test_round_trip_is_exact(lib_dir: Path):
+    lib = load_library(lib_dir)
+    assert sorted(lib) == ["go-to", "harvest"]
+    assert lib["harvest"].states[1].behavior is lib["go-to"]
+    g = goto()
+    assert lib["go-to"] == g
+    again = lib_dir.parent / "again"
+    lib.save(again)
+    for p in lib_dir.glob("*.json"):
+        assert (again / p.name).read_text() == p.read_text()
+    assert load_library(again)["harvest"] == lib["harvest"]
+
+
+def test_save_is_atomic_and_leaves_no_temporaries(lib_dir: Path):
+    lib = load_library(lib_dir)
+    lib.save()
+    assert sorted(p.name for p in lib_dir.iterdir()) == ["go-to.json", "harvest.json"]
+
+
+def test_library_error_is_a_value_error_and_hfa_error():
+    assert issubclass(LibraryError, ValueError)
+    assert issubclass(LibraryError, HFAError)
+
+
+def test_add_refuses_a_different_behavior_under_a_taken_name():
+    lib = Library([goto()])
+    other = hand_written("go-to", [("fwd", "forward")], [], {"start": "fwd"})
+    with pytest.raises(LibraryError, match="already holds"):
+        lib.add(other)
+    lib.add(other, replace=True)
+    assert lib["go-to"] == other
+
+
+def test_shipped_library_loads():
+    lib = load_library()
+    assert isinstance(lib, Library)
+
+
+def edit(lib_dir: Path, name: str, fn) -> None:
+    p = lib_dir / f"{name}.json"
+    data = json.loads(p.read_text())
+    fn(data)
+    p.write_text(json.dumps(data))
+
+
+def tree_of(data: dict) -> dict:
+    return next(t["tree"] for t in data["transitions"] if t["kind"] == "tree")
+
+
+BAD = {
+    "missing field": (lambda d: d.pop("states"), "states: missing field"),
+    "mistyped field": (lambda d: d.__setitem__("features", "x"), "features: expected a list"),
+    "mistyped state": (lambda d: d["states"][1].__setitem__("name", 3),
+                       r"states\[1\].name: expected a string"),
+    "unknown schema": (lambda d: d.__setitem__("schema", 99), "schema: unknown schema"),
+    "unknown feature kind": (lambda d: d["features"][0].__setitem__("kind", "angular"),
+                             r"features\[0\].kind: unknown feature kind 'angular'"),
+    "bad feature name": (lambda d: d["features"][0].__setitem__("name", "dist(("),
+                         r"features\[0\].name"),
+    "unknown transition": (lambda d: d["transitions"][0].__setitem__("kind", "magic"),
+                           r"transitions\[0\].kind"),
+    "into start": (lambda d: d["transitions"][0].__setitem__("to", "start"),
+                   r"transitions\[0\].*only the done state"),
+    "unknown field": (lambda d: d["transitions"][1].__setitem__("to", "start"),
+                      r"transitions\[1\]: unknown field 'to'"),
+    "node index out of range": (
+        lambda d: _first_split(tree_of(d)).__setitem__("inside", 999), "999"),
+    "NaN threshold": (lambda d: _first_split(tree_of(d)).__setitem__("lo", float("nan")),
+                      "(?i)nan"),
+}
+
+
+def _first_split(tree: dict) -> dict:
+    for node in tree["nodes"]:
+        if node.get("feature", -1) >= 0:
+            return node
+    raise AssertionError("no split node")
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_go_to_file_is_a_library_error_naming_file_and_path(lib_dir, case):
+    fn, pattern = BAD[case]
+    edit(lib_dir, "go-to", fn)
+    with pytest.raises(LibraryError, match=pattern) as info:
+        load_library(lib_dir)
+    assert "go-to.json" in str(info.value)
+
+
+def test_unknown_behavior(lib_dir):
+    edit(lib_dir, "harvest", lambda d: d["states"][1].__setitem__("hfa", "go-too"))
+    with pytest.raises(LibraryError, match=r"harvest.json: states\[1\].hfa: behavior "
+                                           r"'go-too' is not in the library; known"):
+        load_library(lib_dir)
+
+
+def test_unbound_parameter(lib_dir):
+    edit(lib_dir, "harvest", lambda d: d["states"][1].pop("bindings"))
+    with pytest.raises(LibraryError, match=r"harvest.json: states\[1\].*not bound"):
+        load_library(lib_dir)
+
+
+def test_recursion_cycle(lib_dir):
+    def loop(d):
+        d["states"].append({"name": "h", "hfa": "harvest"})
+        d["transitions"].append({"kind": "constant", "to": "h"})
+
+    edit(lib_dir, "go-to", loop)
+    with pytest.raises(LibraryError, match="recursion cycle"):
+        load_library(lib_dir)
+
+
+@pytest.mark.parametrize("content", [b"{\"schema\": 1, \"name\": \"go-to\", \"sta",
+                                     b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR",
+                                     b"", b"[1, 2]", b"{not json}"])
+def test_truncated_binary_or_invalid_files(lib_dir, content):
+    (lib_dir / "go-to.json").write_bytes(content)
+    with pytest.raises(LibraryError, match="go-to.json"):
+        load_library(lib_dir)
+
+
+def test_name_must_match_file(lib_dir):
+    edit(lib_dir, "go-to", lambda d: d.__setitem__("name", "goto"))
+    with pytest.raises(LibraryError, match="does not match the file name"):
+        load_library(lib_dir)
+
+
+def test_missing_folder(tmp_path):
+    with pytest.raises(LibraryError, match="no such library folder"):
+        load_library(tmp_path / "nope")
+
+
+def test_loading_is_all_or_nothing(lib_dir):
+    before = {p.name: p.read_bytes() for p in lib_dir.iterdir()}
+    (lib_dir / "broken.json").write_text("{")
+    with pytest.raises(LibraryError, match="broken.json"):
+        load_library(lib_dir)
+    # nothing was rewritten or removed
+    for name, data in before.items():
+        assert (lib_dir / name).read_bytes() == data
+
+
+def test_hand_written_function_cannot_be_saved(tmp_path):
+    h = hand_written("f", [("fwd", "forward")], [], {"start": "fwd",
+                                                     "fwd": lambda f, d: "fwd"})
+    with pytest.raises(LibraryError, match="cannot be saved"):
+        Library([h]).save(tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_dumps_is_stable():
+    g = goto()
+    assert dumps(g) == dumps(HFA.from_json(json.loads(dumps(g)), {}))
