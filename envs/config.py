@@ -1,4 +1,5 @@
-"""The foraging world's parameters (:class:`ForagingConfig`) and layouts (:class:`Layout`).
+"""The foraging world's parameters (:class:`ForagingConfig`) and its layouts
+(:class:`Layout`).
 
 Both are frozen dataclasses: values, not state. A config validates itself on
 construction and raises ``ValueError`` naming the bad parameter. A layout is either
@@ -11,7 +12,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -28,20 +28,25 @@ def _pair(value: Any, where: str) -> tuple[float, float]:
     try:
         x, y = (float(v) for v in value)
     except (TypeError, ValueError):
-        raise ValueError(f"{where} must be a pair (x, y) of numbers. Got {value!r}.") from None
+        raise ValueError(
+            f"{where} must be a pair (x, y) of numbers. Got {value!r}."
+        ) from None
     if not (math.isfinite(x) and math.isfinite(y)):
         raise ValueError(f"{where} must be finite. Got {value!r}.")
     return (x, y)
 
 
-def _triples(value: Any, where: str, third: str) -> tuple[tuple[float, float, float], ...]:
+def _triples(
+    value: Any, where: str, third: str
+) -> tuple[tuple[float, float, float], ...]:
     out = []
     for k, item in enumerate(value):
         try:
             x, y, z = (float(v) for v in item)
         except (TypeError, ValueError):
             raise ValueError(
-                f"{where}[{k}] must be a triple (x, y, {third}) of numbers. Got {item!r}."
+                f"{where}[{k}] must be a triple (x, y, {third}) of numbers. "
+                f"Got {item!r}."
             ) from None
         if not all(math.isfinite(v) for v in (x, y, z)):
             raise ValueError(f"{where}[{k}] must be finite. Got {item!r}.")
@@ -61,8 +66,8 @@ class Layout:
     ``agents``: ``None`` (random free positions, random headings, nothing stored) or a
     mapping with any of ``positions`` (n, 2), ``headings`` (n,) and ``stored`` (n,).
 
-    Inputs are normalized to tuples (and read-only mappings), so a layout compares by
-    value and hashes.
+    Inputs are normalized to tuples (mappings are copied into fresh dicts), so a
+    layout compares by value and hashes; treat it as read-only.
     """
 
     station: tuple[float, float]
@@ -84,28 +89,38 @@ class Layout:
         obstacles = _triples(self.obstacles, "Layout.obstacles", "radius")
         for k, (_, _, r) in enumerate(obstacles):
             if r <= 0:
-                raise ValueError(f"Layout.obstacles[{k}] radius must be > 0. Got {r!r}.")
+                raise ValueError(
+                    f"Layout.obstacles[{k}] radius must be > 0. Got {r!r}."
+                )
         put(self, "obstacles", obstacles)
         if not isinstance(self.waypoints, Mapping):
             raise ValueError(
-                f"Layout.waypoints must be a mapping name -> (x, y). Got {self.waypoints!r}."
+                "Layout.waypoints must be a mapping name -> (x, y). "
+                f"Got {self.waypoints!r}."
             )
         wps = {}
         for name, xy in self.waypoints.items():
             if not is_valid_name(name) or name in RESERVED_TARGETS:
                 raise ValueError(
                     f"Layout.waypoints: bad waypoint name {name!r}: it must match "
-                    f"[A-Za-z_][A-Za-z0-9_-]* and not be one of {sorted(RESERVED_TARGETS)}."
+                    "[A-Za-z_][A-Za-z0-9_-]* and not be one of "
+                    f"{sorted(RESERVED_TARGETS)}."
                 )
             wps[name] = _pair(xy, f"Layout.waypoints[{name!r}]")
-        put(self, "waypoints", MappingProxyType(wps))
+        put(self, "waypoints", wps)
         if self.agents is not None:
-            put(self, "agents", MappingProxyType(_normalize_agents(self.agents)))
+            put(self, "agents", _normalize_agents(self.agents))
 
     def __hash__(self) -> int:
         agents = None if self.agents is None else tuple(self.agents.items())
         return hash(
-            (self.station, self.patches, self.obstacles, tuple(self.waypoints.items()), agents)
+            (
+                self.station,
+                self.patches,
+                self.obstacles,
+                tuple(self.waypoints.items()),
+                agents,
+            )
         )
 
     @property
@@ -125,7 +140,8 @@ def _normalize_agents(agents: Any) -> dict[str, tuple]:
     unknown = set(agents) - set(_AGENT_KEYS)
     if unknown:
         raise ValueError(
-            f"Layout.agents has unknown keys {sorted(unknown)}; known: {list(_AGENT_KEYS)}."
+            f"Layout.agents has unknown keys {sorted(unknown)}; "
+            f"known: {list(_AGENT_KEYS)}."
         )
     out: dict[str, tuple] = {}
     n = None
@@ -135,10 +151,10 @@ def _normalize_agents(agents: Any) -> dict[str, tuple]:
         arr = np.asarray(agents[key], dtype=np.float64)
         want = (2,) if key == "positions" else ()
         if arr.ndim != 1 + len(want) or arr.shape[1:] != want:
+            shape = "(n, 2)" if want else "(n,)"
             raise ValueError(
-                f"Layout.agents[{key!r}] must have shape (n, {', '.join(map(str, want))})"
-                .replace(", )", ")")
-                + f". Got shape {arr.shape}."
+                f"Layout.agents[{key!r}] must have shape {shape}. "
+                f"Got shape {arr.shape}."
             )
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"Layout.agents[{key!r}] must be finite.")
@@ -160,7 +176,11 @@ def _normalize_agents(agents: Any) -> dict[str, tuple]:
 
 
 def _check_int(name: str, value: Any, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | np.integer)
+        or value < low
+    ):
         raise ValueError(
             f"The {name!r} parameter of foraging_v0 must be an int >= {low}. "
             f"Got {value!r} instead."
@@ -182,7 +202,8 @@ def _check_float(
         rel = ">" if strict else ">="
         rng = f"a finite number {rel} {low:g}" + (f" and <= {high:g}" if high else "")
         raise ValueError(
-            f"The {name!r} parameter of foraging_v0 must be {rng}. Got {value!r} instead."
+            f"The {name!r} parameter of foraging_v0 must be {rng}. "
+            f"Got {value!r} instead."
         )
     return value
 
@@ -219,11 +240,23 @@ class ForagingConfig:
             put(self, name, _check_int(name, getattr(self, name), 1))
         for name in ("n_food_patches", "food_per_patch", "n_obstacles", "n_waypoints"):
             put(self, name, _check_int(name, getattr(self, name), 0))
-        for name in ("arena_size", "patch_radius", "station_radius", "speed",
-                     "obstacle_radius", "sensor_range"):
+        for name in (
+            "arena_size",
+            "patch_radius",
+            "station_radius",
+            "speed",
+            "obstacle_radius",
+            "sensor_range",
+        ):
             put(self, name, _check_float(name, getattr(self, name), 0.0))
-        put(self, "turn_rate", _check_float("turn_rate", self.turn_rate, 0.0, high=math.pi))
-        put(self, "regrowth", _check_float("regrowth", self.regrowth, 0.0, strict=False))
+        put(
+            self,
+            "turn_rate",
+            _check_float("turn_rate", self.turn_rate, 0.0, high=math.pi),
+        )
+        put(
+            self, "regrowth", _check_float("regrowth", self.regrowth, 0.0, strict=False)
+        )
         if not isinstance(self.sense_agents, bool | np.bool_):
             raise ValueError(
                 "The 'sense_agents' parameter of foraging_v0 must be a bool. "
@@ -263,10 +296,14 @@ class ForagingConfig:
                 raise ValueError(f"{where}: patches[{k}] {p[:2]} is outside the arena.")
         for k, o in enumerate(layout.obstacles):
             if not inside(o):
-                raise ValueError(f"{where}: obstacles[{k}] {o[:2]} is outside the arena.")
+                raise ValueError(
+                    f"{where}: obstacles[{k}] {o[:2]} is outside the arena."
+                )
         for name, xy in layout.waypoints.items():
             if not inside(xy):
-                raise ValueError(f"{where}: waypoint {name!r} {xy} is outside the arena.")
+                raise ValueError(
+                    f"{where}: waypoint {name!r} {xy} is outside the arena."
+                )
         if layout.agents:
             n = layout.n_agents
             if n != self.n_agents:
@@ -284,7 +321,9 @@ class ForagingConfig:
                 if np.any(pos_a < 0) or np.any(pos_a > size):
                     raise ValueError(f"{where}: agents['positions'] leave the arena.")
                 for k, (ox, oy, r) in enumerate(layout.obstacles):
-                    bad = np.flatnonzero(np.hypot(pos_a[:, 0] - ox, pos_a[:, 1] - oy) < r)
+                    bad = np.flatnonzero(
+                        np.hypot(pos_a[:, 0] - ox, pos_a[:, 1] - oy) < r
+                    )
                     if bad.size:
                         raise ValueError(
                             f"{where}: agent_{bad[0]} starts inside obstacles[{k}]."
@@ -330,8 +369,9 @@ def draw_layout(config: ForagingConfig, rng: np.random.Generator) -> Layout:
         raise ValueError(
             f"Cannot fit {what} into the arena: lower n_food_patches, patch_radius, "
             f"n_obstacles, obstacle_radius or station_radius, or raise arena_size "
-            f"(n_food_patches={config.n_food_patches}, patch_radius={config.patch_radius}, "
-            f"n_obstacles={config.n_obstacles}, obstacle_radius={config.obstacle_radius}, "
+            f"(n_food_patches={config.n_food_patches}, "
+            f"patch_radius={config.patch_radius}, n_obstacles={config.n_obstacles}, "
+            f"obstacle_radius={config.obstacle_radius}, "
             f"station_radius={config.station_radius}, arena_size={config.arena_size})."
         )
 
@@ -358,6 +398,8 @@ def draw_layout(config: ForagingConfig, rng: np.random.Generator) -> Layout:
             raise ValueError("Cannot place waypoints outside the obstacles.")
         waypoints[f"waypoint-{k + 1}"] = (float(x), float(y))
     return Layout(
-        station=station, patches=tuple(patches), obstacles=tuple(obstacles),
+        station=station,
+        patches=tuple(patches),
+        obstacles=tuple(obstacles),
         waypoints=waypoints,
     )
