@@ -3,17 +3,24 @@
 It is the yardstick the vectorized runtime is tested against, and what the training
 session runs for library behaviors, so that what was demonstrated is what runs.
 
-One tick of a node (an HFA instance with its bindings)::
+The paper's tick: perform one step of the current state's behavior, then apply the
+transition function. In MASON an agent reads its features after its own step; in a
+world where all agents act at once, that is the next observation. So ``step(row)``
+first completes the previous tick's transitions with ``row`` (the world as the last
+action left it), children before parents, then performs::
 
-    b = behavior(state)
-    start -> idle; done -> raise the done flag, idle; atomic -> b;
-    HFA -> the child ticks first and its action is ours
-    next = T[state](features, done=child's done flag)   # the flag it raised this tick
-    entering a different state whose behavior is an HFA resets that child
-    state = next
+    decide(node, f):                       # the transition half, child first
+        if behavior(state) is an HFA: decide(child, f)
+        next = T[state](f, done=child's done flag)
+        entering a different state whose behavior is an HFA resets that child
+        state = next
+    perform(node):                         # the behavior half
+        start -> idle; done -> raise the done flag, idle; atomic -> b;
+        HFA -> the child performs and its action is ours
 
-So ``start`` and ``done`` cost one tick each, and a parent sees a child's done flag in
-the very tick the child performed ``done``.
+``start`` and ``done`` cost one tick each; a parent sees a child's done flag in the
+same transition phase in which the child leaves ``done``; and a decision takes effect
+in the very tick whose features caused it (no one-tick lag, no overshoot).
 """
 
 from __future__ import annotations
@@ -67,21 +74,28 @@ class Node:
         self.state = 0
         self.done = False
 
-    def tick(self, row: Sequence[float], key: int, tick: int, stochastic: bool) -> int:
+    def decide(self, row: Sequence[float], key: int, tick: int, stochastic: bool) -> None:
+        """The transition half of a tick, children first: ``row`` is the world as the
+        last action left it."""
         s = self.state
         child = self.children.get(s)
         if child is not None:
-            action = child.tick(row, key, tick, stochastic)
-        else:
-            if self.hfa.states[s].behavior == DONE_BEHAVIOR:
-                self.done = True
-            action = self.actions[s]
+            child.decide(row, key, tick, stochastic)
         child_done = child.done if child is not None else False
         nxt = self.next_state(row, child_done, key, tick, stochastic)
         if nxt != s and nxt in self.children:
             self.children[nxt].reset()
         self.state = nxt
-        return action
+
+    def perform(self) -> int:
+        """The behavior half: the current state's action (a child HFA performs its
+        own); the done state raises the done flag."""
+        child = self.children.get(self.state)
+        if child is not None:
+            return child.perform()
+        if self.hfa.states[self.state].behavior == DONE_BEHAVIOR:
+            self.done = True
+        return self.actions[self.state]
 
     def next_state(
         self, row: Sequence[float], child_done: bool, key: int, tick: int,
@@ -162,7 +176,11 @@ class Runner:
         self.ticks = 0
 
     def step(self, row: Sequence[float] | np.ndarray) -> int:
-        action = self.root.tick(row, self.key, self.ticks, self.stochastic)
+        """One tick: finish the previous tick's transitions with ``row`` (the world
+        after the last action), then perform."""
+        if self.ticks:
+            self.root.decide(row, self.key, self.ticks, self.stochastic)
+        action = self.root.perform()
         self.ticks += 1
         return action
 

@@ -4,10 +4,10 @@ A :class:`TrainingSession` trains one new HFA. The trainer picks its states (ato
 behaviors and library behaviors with bindings) and its selected features; each
 episode grounds the parameters to world targets. Every tick ``act`` performs the
 current state's behavior exactly as the runtime would (a library behavior ticks its
-own hierarchy), then applies the demonstrator's choice as the transition, recording
-``<S_i, f, S_j>`` and the default ``<S_j, f, S_j>`` on a change. ``f`` is what the
-runtime's transition function will see at that point: the selected features read at
-the start of the tick, and the done flag the child raised during it.
+own hierarchy), taking the demonstrator's choice as this HFA's transition and
+recording ``<S_i, f, S_j>`` and the default ``<S_j, f, S_j>`` on a change. ``f`` is
+what the learned transition function will be asked about at that point: the selected
+features of the world as the last action left it, and the done flag of the child.
 
 Every example is appended to a JSON-lines log as it is made, so a session killed at
 any point resumes from its log with nothing lost.
@@ -158,9 +158,12 @@ class TrainingSession:
             out.append(State(sname, b, spec.get("bindings", {})))
         out.append(State(DONE_BEHAVIOR, DONE_BEHAVIOR))
         # check bindings and recursion now, with a throwaway HFA
-        HFA(self.name, tuple(out), (), tuple(Constant(s.name) if s.name != DONE_BEHAVIOR
-                                             else Constant(START) for s in out),
-            self.parameters)
+        stay = [Constant(START) if s.behavior == DONE_BEHAVIOR else
+                Constant(out[1].name if s.name == START and len(out) > 2 else s.name)
+                for s in out]
+        if len(out) == 2:  # only start and done: nothing to demonstrate
+            raise ValidationError(f"session {self.name!r}: no states to demonstrate")
+        HFA(self.name, tuple(out), (), tuple(stay), self.parameters)
         return tuple(out)
 
     def _known_features(self) -> tuple[Feature, ...] | None:
@@ -256,42 +259,50 @@ class TrainingSession:
         return tuple(float(row[c]) for c in self._cols)
 
     def act(self, obs_row: Sequence[float] | np.ndarray, choice: Choice = None) -> int:
-        """One tick: perform the current state, then take the demonstrator's choice.
+        """One tick, as the runtime runs it: first the transition (the current child
+        HFA takes its own; this HFA's is the demonstrator's ``choice``), then the
+        behavior of the state it is in. Returns the action index for the agent.
 
         ``choice`` is a state name, None (keep the current state), or a callable
-        ``choice(done) -> name | None`` called after the current behavior ticked, with
-        the done flag its child just raised. Returns the action index for the agent.
+        ``choice(done) -> name | None`` that sees the done flag the current child has
+        just raised. ``obs_row`` is the agent's observation (all world columns): the
+        world as the last action left it, which is what the transition functions
+        read. Start costs the first tick, so a choice is taken from the second on.
         """
         if not self._episode_open:
             raise HFAError(f"session {self.name!r}: call start(env, agent) first")
-        s = self.state
-        child = self._children.get(s)
-        if child is not None:
-            action = child.tick(obs_row, self._key, self.tick, True)
-            done = bool(child.done)
-        else:
+        if self.tick > 0:
+            s = self.state
+            child = self._children.get(s)
+            if child is not None:
+                child.decide(obs_row, self._key, self.tick, True)
+            done = bool(child.done) if child is not None else False
+            if callable(choice):
+                choice = choice(done)
             if self.states[s].behavior == DONE_BEHAVIOR:
-                self.done = True
-            action = self._action_of[s]
-            done = False
-        if callable(choice):
-            choice = choice(done)
-        if self.states[s].behavior == DONE_BEHAVIOR:
-            nxt = 0  # done always goes to start, whatever was pressed
-        elif choice is None:
-            nxt = s
-        else:
-            nxt = self._state_of(choice)
-        if nxt != s:
-            f = self.selected(obs_row)
-            self._record(s, f, done, nxt, default=False)
-            if self.states[nxt].behavior != DONE_BEHAVIOR and nxt != 0:
-                self._record(nxt, f, False, nxt, default=True)
-            if nxt in self._children:
-                self._children[nxt].reset()
-        self.state = nxt
+                nxt = 0  # done always goes to start, whatever was pressed
+            elif choice is None:
+                nxt = s
+            else:
+                nxt = self._state_of(choice)
+            if nxt != s:
+                f = self.selected(obs_row)
+                self._record(s, f, done, nxt, default=False)
+                if self.states[nxt].behavior != DONE_BEHAVIOR and nxt != 0:
+                    self._record(nxt, f, False, nxt, default=True)
+                if nxt in self._children:
+                    self._children[nxt].reset()
+            self.state = nxt
         self.tick += 1
-        return action
+        return self._perform()
+
+    def _perform(self) -> int:
+        child = self._children.get(self.state)
+        if child is not None:
+            return child.perform()
+        if self.states[self.state].behavior == DONE_BEHAVIOR:
+            self.done = True
+        return self._action_of[self.state]
 
     def _state_of(self, choice: str) -> int:
         names = self.state_names

@@ -4,9 +4,9 @@ The hierarchy is compiled once: every distinct (HFA, bindings, depth) becomes a
 :class:`CompiledNode` with its feature column indices, per-state action codes and
 transition functions (trees as the learner's flat arrays). Runtime state is two arrays
 per node, over all agents: the current state and the done flag. A tick walks the
-hierarchy once; at each node the agents are grouped by current state, and each group
-is handled by one numpy operation (perform, then transition), never one Python call
-per agent. The semantics are exactly those of :mod:`hfa_marl.runtime`, and so are the
+hierarchy twice (the transitions of the previous tick, children first, then the
+behaviors); at each node the agents are grouped by current state, and each group is
+handled by one numpy operation, never one Python call per agent. The semantics are exactly those of :mod:`hfa_marl.runtime`, and so are the
 random draws (:mod:`hfa_marl.rng`), so both give the same actions tick for tick.
 """
 
@@ -143,73 +143,65 @@ class VectorRuntime:
                 f"got {obs.shape}"
             )
         idx = self._all if idx is None else np.asarray(idx, dtype=np.intp)
+        started = self.ticks[idx] > 0
+        deciding = idx if started.all() else idx[started]
+        if len(deciding):
+            self._decide(self.root, deciding, obs)
         actions = np.empty(self.n, dtype=np.int64)
-        self._tick(self.root, idx, obs, actions)
+        self._perform(self.root, idx, actions)
         self.ticks[idx] += np.uint64(1)
         return actions[idx]
 
     # -- one node ----------------------------------------------------------------
 
-    def _tick(
-        self, node: CompiledNode, idx: np.ndarray, obs: np.ndarray, actions: np.ndarray
-    ) -> None:
+    @staticmethod
+    def _groups(st: np.ndarray, n_states: int) -> list[tuple[int, np.ndarray]]:
+        """Positions (into ``st``) of the agents in each state, one argsort."""
+        if n_states == 1:
+            return [(0, np.arange(len(st)))]
+        order = np.argsort(st, kind="stable")
+        bounds = np.searchsorted(st[order], np.arange(n_states + 1))
+        return [
+            (k, order[bounds[k]:bounds[k + 1]])
+            for k in range(n_states)
+            if bounds[k + 1] > bounds[k]
+        ]
+
+    def _decide(self, node: CompiledNode, idx: np.ndarray, obs: np.ndarray) -> None:
+        """The transition half of a tick for agents ``idx``, children first."""
         state = self.state[node.id]
-        done = self.done[node.id]
         st = state[idx]
         n_states = len(node.kind)
-        # group the agents by current state once: positions (into idx) per state
-        if n_states == 1:
-            groups = [(0, np.arange(len(idx)))]
-        else:
-            order = np.argsort(st, kind="stable")
-            bounds = np.searchsorted(st[order], np.arange(n_states + 1))
-            groups = [
-                (k, order[bounds[k]:bounds[k + 1]])
-                for k in range(n_states)
-                if bounds[k + 1] > bounds[k]
-            ]
-        child_done = np.zeros(len(idx), dtype=bool)
-
-        # perform: children tick first, their action is ours
-        for k, pos in groups:
-            who = idx[pos]
-            kind = node.kind[k]
-            if kind == _HFA:
-                child = node.child[k]
-                self._tick(child, who, obs, actions)
-                child_done[pos] = self.done[child.id][who]
-            else:
-                if kind == _DONE:
-                    done[who] = True
-                actions[who] = node.action[k]
-
-        # transition, with the done flag each child raised this tick
+        groups = self._groups(st, n_states)
         nxt = st.copy()
         for k, pos in groups:
             t = node.trans[k]
+            who = idx[pos]
+            child = node.child[k]
+            if child is not None:
+                self._decide(child, who, obs)
+                child_done = self.done[child.id][who]
+            else:
+                child_done = None
             if t[0] == "const":
                 nxt[pos] = t[1]
-                continue
-            who = idx[pos]
-            if t[0] == "tree":
+            elif t[0] == "tree":
                 _, tree, cls_state = t
                 x = np.empty((len(who), len(node.cols) + 1), dtype=np.float64)
                 x[:, :-1] = obs[who[:, None], node.cols]
-                x[:, -1] = child_done[pos]
+                x[:, -1] = False if child_done is None else child_done
                 leaves = tree.apply(x)
                 if self.stochastic:
-                    u = uniforms(
-                        self.keys[who],
-                        self.ticks[who] * np.uint64(DRAWS_PER_TICK) + np.uint64(node.depth),
-                    )
+                    counter = self.ticks[who] * np.uint64(DRAWS_PER_TICK)
+                    u = uniforms(self.keys[who], counter + np.uint64(node.depth))
                     cls = tree.draw_many(leaves, u)
                 else:
                     cls = tree.leaf_plurality_[leaves]
                 nxt[pos] = cls_state[cls]
             else:
-                nxt[pos] = self._function(node, k, t[1], obs[who][:, node.cols],
-                                          child_done[pos])
-
+                flags = np.zeros(len(who), dtype=bool) if child_done is None \
+                    else child_done
+                nxt[pos] = self._function(node, k, t[1], obs[who][:, node.cols], flags)
         # entering a different HFA state resets that child, in bulk
         changed = nxt != st
         if changed.any():
@@ -222,6 +214,19 @@ class VectorRuntime:
                     self.state[child.id][entering] = 0
                     self.done[child.id][entering] = False
         state[idx] = nxt
+
+    def _perform(self, node: CompiledNode, idx: np.ndarray, actions: np.ndarray) -> None:
+        """The behavior half: atomic actions, done flags; children perform theirs."""
+        st = self.state[node.id][idx]
+        for k, pos in self._groups(st, len(node.kind)):
+            who = idx[pos]
+            kind = node.kind[k]
+            if kind == _HFA:
+                self._perform(node.child[k], who, actions)
+            else:
+                if kind == _DONE:
+                    self.done[node.id][who] = True
+                actions[who] = node.action[k]
 
     def _function(
         self, node: CompiledNode, k: int, fn: Function, x: np.ndarray, child_done: np.ndarray

@@ -103,7 +103,7 @@ def test_stochastic_frequencies_match_leaf_proportions(world):
     for runtime_keys in (agent_keys(1, n), agent_keys(2, n)):
         vec = VectorRuntime(top, world, stochastic=True)
         vec.reset(runtime_keys)
-        for _ in range(2):  # top start; go-to start and its first decision
+        for _ in range(3):  # top start; go-to start; its first decision
             vec.step(obs)
         counts.append(np.bincount(vec.state[1], minlength=5) / n)
     tree = g.transitions[0].tree
@@ -118,7 +118,7 @@ def test_stochastic_frequencies_match_leaf_proportions(world):
     for k in agent_keys(3, 1500):
         r = Runner(top, world, stochastic=True)
         r.reset(int(k))
-        for _ in range(2):
+        for _ in range(3):
             r.step(obs[0])
         ref_states.append(r.root.children[1].state)
     np.testing.assert_allclose(np.bincount(ref_states, minlength=5) / 1500, expect,

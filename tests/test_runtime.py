@@ -60,9 +60,10 @@ def test_done_flag_is_seen_by_parent_in_the_same_tick(world):
     for x in [0, 0, 0, 1, 1, 1]:
         acts.append(r.step(row(x)))
         trace.append(r.path())
-    # t0 parent start; t1 child start; t2 child forward (x=0); t3 forward, x>0 -> done;
-    # t4 child performs done (idle) and the parent sees it at once -> left; t5 left
-    assert acts == [IDLE, IDLE, FWD, FWD, IDLE, LEFT]
+    # t0 parent start; t1 child start; t2 forward; t3 x>0: forward -> done and the
+    # child performs done (idle, flag up); t4 the child leaves done and the parent,
+    # deciding after it in the same phase, sees the flag -> left
+    assert acts == [IDLE, IDLE, FWD, IDLE, LEFT, LEFT]
     assert trace[3] == ["fin", "done"]
     assert trace[4] == ["left"]
 
@@ -83,9 +84,10 @@ def test_child_is_reset_on_entry_and_done_flag_persists(world):
     r.reset(0)
     for _ in range(6):
         r.step(row(1))
-    # child: start, forward, done (flag up), start, forward; the flag is never cleared
-    # because the parent never re-entered the child
-    assert seen == [False, False, True, True, True]  # t0 is the parent's start
+    # the parent decides from t2 on: child start->forward, forward->done (performed:
+    # flag up), done->start, start->forward; the flag is never cleared because the
+    # parent never re-entered the child
+    assert seen == [False, False, True, True]
     # re-entry clears it
     parent2 = hand_written(
         "parent2", [("fin", child), ("left", "rotate-left")], [],
@@ -94,6 +96,7 @@ def test_child_is_reset_on_entry_and_done_flag_persists(world):
     r2 = Runner(parent2, world)
     r2.reset(0)
     r2.root.children[1].done = True  # stale flag from an earlier run
+    r2.step(ROW)  # start performs idle
     r2.step(ROW)  # start -> left
     r2.step(ROW)  # left -> fin: the child is reset here
     assert r2.root.children[1].done is False
@@ -135,7 +138,8 @@ def test_function_returning_bad_state_is_reported(world):
                      {"start": "fwd", "fwd": lambda f, d: "start"})
     r = Runner(h, world)
     r.reset(0)
-    r.step(ROW)
+    r.step(ROW)  # start
+    r.step(ROW)  # start -> fwd (a constant)
     with pytest.raises(ValidationError, match="only done"):
         r.step(ROW)
 
@@ -189,4 +193,4 @@ def test_vectorized_function_transition(world):
     vr.step(obs)
     vr.step(obs)
     assert list(vr.step(obs)) == [LEFT, LEFT, FWD, FWD]
-    assert calls == [4, 2]
+    assert calls == [4]

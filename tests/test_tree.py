@@ -1,0 +1,617 @@
+"""DecisionTree: C4.5 rules, pie-slice splits, the compiled form and the file form."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from hfa_marl import _c45
+from hfa_marl.errors import NotFittedError, ValidationError
+from hfa_marl.tree import DecisionTree
+
+TWO_PI = 2 * math.pi
+MIXED = ["continuous", "toroidal", "categorical"]
+quick = settings(max_examples=30, deadline=None,
+                 suppress_health_check=[HealthCheck.too_slow])
+
+
+def mixed_data(seed: int, n: int, k: int = 3, noise: float = 0.2,
+               grid: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Rows (continuous, angle, category) whose labels depend on all three."""
+    rng = np.random.default_rng(seed)
+    if grid:
+        angle = rng.integers(0, 24, n) * (TWO_PI / 24) - math.pi
+    else:
+        angle = rng.uniform(-math.pi, math.pi, n)
+    X = np.column_stack([rng.normal(size=n), angle, rng.integers(0, 3, n)])
+    centre = rng.uniform(-math.pi, math.pi)
+    y = (np.cos(angle - centre) > 0.4).astype(int) + (X[:, 0] > 0.5) * (X[:, 2] == 1)
+    y = np.where(rng.random(n) < noise, rng.integers(0, k, n), y % k)
+    return X, y
+
+
+def leaf_of(tree: DecisionTree, row: np.ndarray) -> int:
+    """A reference walk, written from the documented compiled form."""
+    x = np.array(row, dtype=float)
+    for j, kind in enumerate(tree.kinds_):
+        if kind == "toroidal":
+            x[j] = x[j] - TWO_PI * np.floor(x[j] / TWO_PI)
+            if x[j] >= TWO_PI:
+                x[j] = 0.0
+    i = 0
+    while tree.node_feature_[i] >= 0:
+        v = x[tree.node_feature_[i]]
+        inside = tree.node_lo_[i] <= v < tree.node_hi_[i]
+        i = tree.node_inside_[i] if inside else tree.node_outside_[i]
+    return int(tree.node_leaf_[i])
+
+
+# -- C4.5 rules ------------------------------------------------------------------------
+
+
+def test_threshold_gain_ratio_by_hand():
+    # y = 0 0 1 0 1 1 on x = 1..6; cuts with >= 2 a side: nl = 2, 3, 4 (T = 3).
+    # nl=2: 1 - 4/6 H(1/4) = 0.459148; nl=3: 1 - H(1/3) = 0.081704; nl=4 ties nl=2,
+    # and the first wins: x <= 2 (the midpoint 2.5 moves down to the value 2).
+    X = np.arange(1.0, 7.0)[:, None]
+    g = _c45.Grower(X, np.array([0, 0, 1, 0, 1, 1]), [_c45.CONTINUOUS], 2, 2)
+    [(gain, split, feature, payload)] = g.root_candidates()
+    h = lambda p: -(p * math.log2(p) + (1 - p) * math.log2(1 - p))  # noqa: E731
+    assert gain == pytest.approx(1 - 4 / 6 * h(1 / 4) - math.log2(3) / 6)
+    assert gain == pytest.approx(0.194988, abs=1e-6)
+    assert split == pytest.approx(h(1 / 3))
+    assert feature == 0 and payload == ("t", 0, 2.0, 3.0)
+    tree = DecisionTree(prune=False).fit(X, [0, 0, 1, 0, 1, 1])
+    assert tree.node_lo_[0] == -np.inf and tree.node_hi_[0] == np.nextafter(2.0, 3.0)
+
+
+def test_threshold_is_largest_training_value_below_midpoint():
+    # x1 splits off class 2 first; below it x0 = 0..3 vs 10..13 has midpoint 6.5, and
+    # the stored cut is 6: the largest value <= 6.5 in the whole column (C4.5's rule)
+    X = np.array([[0.0, 0], [1, 0], [2, 0], [3, 0], [10, 0], [11, 0], [12, 0],
+                  [13, 0], [4, 1], [5, 1], [6, 1], [7, 1]])
+    y = np.array([0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2])
+    tree = DecisionTree(prune=False).fit(X, y)
+    assert tree.node_feature_[0] == 1 and tree.node_hi_[0] == np.nextafter(0.0, 1.0)
+    i = tree.node_inside_[0]
+    assert tree.node_feature_[i] == 0 and tree.node_hi_[i] == np.nextafter(6.0, 7.0)
+
+
+def test_gain_ratio_choice_among_attributes():
+    # a pure 2-way split on x0 vs a pure 4-way split on the category: both gain 1 bit,
+    # the category's split information is 2 bits, so its gain ratio loses
+    X = np.array([[0.0, 0], [0, 1], [1, 2], [1, 3]] * 4)
+    y = np.array([0, 0, 1, 1] * 4)
+    tree = DecisionTree(kinds=["continuous", "categorical"]).fit(X, y)
+    assert tree.node_feature_[0] == 0 and tree.n_leaves_ == 2
+
+
+def test_iris_matches_j48():
+    # Weka J48 -C 0.25 -M 2 on iris: petalwidth <= 0.6 (50), <= 1.7 & petallength
+    # <= 4.9 (48/1), > 4.9 & petalwidth <= 1.5 (3), > 1.5 (3/1), > 1.7 (46/1)
+    from sklearn.datasets import load_iris
+
+    X, y = load_iris(return_X_y=True)
+    tree = DecisionTree().fit(X, y)
+    assert tree.n_nodes_ == 9 and tree.n_leaves_ == 5
+    assert tree.node_feature_[0] == 3 and tree.node_hi_[0] == np.nextafter(0.6, 1)
+    sizes = sorted(tree.leaf_counts_.sum(axis=1).tolist())
+    assert sizes == [3.0, 3.0, 46.0, 48.0, 50.0]
+    assert (tree.predict(X) == y).mean() == pytest.approx(0.98)
+
+
+def test_categorical_multiway_split_and_unseen_value():
+    X = np.array([[0.0], [0], [0], [1], [1], [1], [2], [2], [2]])
+    y = np.array(["a", "a", "a", "b", "b", "b", "c", "c", "c"])
+    tree = DecisionTree(kinds=["categorical"]).fit(X, y)
+    # a chain of equality tests, one per value, then the default leaf
+    assert tree.n_leaves_ == 4
+    assert list(tree.predict([[0], [1], [2]])) == ["a", "b", "c"]
+    np.testing.assert_allclose(tree.predict_proba([[7.0]]), [[1 / 3, 1 / 3, 1 / 3]])
+    for i in np.flatnonzero(tree.node_feature_ >= 0):
+        assert tree.node_hi_[i] == np.nextafter(tree.node_lo_[i], np.inf)
+
+
+def test_categorical_needs_two_branches_of_min_leaf():
+    X = np.array([[0.0]] * 6 + [[1.0]])
+    y = [0] * 6 + [1]
+    assert DecisionTree(kinds=["categorical"]).fit(X, y).n_leaves_ == 1
+
+
+def test_min_leaf_is_respected_by_thresholds():
+    X, y = mixed_data(3, 300)
+    tree = DecisionTree(min_leaf=7, prune=False).fit(X[:, :1], y)
+    assert tree.leaf_counts_.sum(axis=1).min() >= 7
+
+
+# -- pie slices ------------------------------------------------------------------------
+
+
+def test_arc_split_finds_wrapping_arc():
+    rng = np.random.default_rng(0)
+    a = rng.uniform(-math.pi, math.pi, 400)
+    y = np.where(np.abs(a) < 0.5, "A", "B")  # A around 0 wraps in [0, 2pi)
+    tree = DecisionTree(kinds=["toroidal"]).fit(a[:, None], y)
+    assert tree.n_nodes_ == 3 and tree.depth_ == 1
+    # stored as the non-wrapping complement with the children swapped
+    assert 0.4 < tree.node_lo_[0] < 0.6 and TWO_PI - 0.6 < tree.node_hi_[0] < TWO_PI
+    inside = tree.node_leaf_[tree.node_inside_[0]]
+    assert tree.leaf_plurality_[inside] == 1  # B
+    q = np.array([[0.1], [-0.1], [TWO_PI - 0.1], [3.0], [-3.0], [0.45]])
+    assert list(tree.predict(q)) == ["A", "A", "A", "B", "B", "A"]
+    assert (tree.predict(a[:, None]) == y).all()
+    # a threshold tree needs two cuts for the same partition
+    assert DecisionTree().fit(a[:, None], y).n_nodes_ == 5
+
+
+def test_arc_split_near_pi():
+    rng = np.random.default_rng(1)
+    a = rng.uniform(-math.pi, math.pi, 300)
+    y = np.abs(a) > 2.5
+    tree = DecisionTree(kinds=["toroidal"]).fit(a[:, None], y)
+    assert tree.n_nodes_ == 3
+    assert (tree.predict(a[:, None]) == y).all()
+
+
+def test_angles_out_of_range_are_normalised():
+    rng = np.random.default_rng(2)
+    a = rng.uniform(-math.pi, math.pi, 200)
+    y = (np.sin(a) > 0).astype(int)
+    tree = DecisionTree(kinds=["toroidal"]).fit(a[:, None], y)
+    for k in (-3, 1, 5):
+        np.testing.assert_array_equal(tree.predict((a + k * TWO_PI)[:, None]),
+                                      tree.predict(a[:, None]))
+    assert tree.apply_one([-1e-300]) == tree.apply_one([0.0])  # 2pi clamps to 0
+
+
+def assert_same_tree(t1: DecisionTree, t2: DecisionTree) -> None:
+    np.testing.assert_array_equal(t1.node_feature_, t2.node_feature_)
+    np.testing.assert_array_equal(t1.node_leaf_, t2.node_leaf_)
+    np.testing.assert_array_equal(t1.leaf_counts_, t2.leaf_counts_)
+    pairs1 = {frozenset(p) for p in zip(t1.node_inside_, t1.node_outside_, strict=True)}
+    pairs2 = {frozenset(p) for p in zip(t2.node_inside_, t2.node_outside_, strict=True)}
+    assert pairs1 == pairs2
+
+
+@quick
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 250),
+       c=st.floats(-50, 50, allow_nan=False), grid=st.booleans(),
+       prune=st.booleans())
+def test_rotation_invariance(seed, n, c, grid, prune):
+    X, y = mixed_data(seed, n, grid=grid)
+    rotated = X.copy()
+    rotated[:, 1] += c
+    t1 = DecisionTree(kinds=MIXED, prune=prune).fit(X, y)
+    t2 = DecisionTree(kinds=MIXED, prune=prune).fit(rotated, y)
+    assert_same_tree(t1, t2)
+    Q, _ = mixed_data(seed + 1, 300, grid=grid)
+    Q2 = Q.copy()
+    Q2[:, 1] += c
+    np.testing.assert_array_equal(t1.predict(Q), t2.predict(Q2))
+    np.testing.assert_array_equal(t1.predict(X), t2.predict(rotated))
+
+
+# -- prediction ------------------------------------------------------------------------
+
+
+@quick
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 200), k=st.integers(1, 4))
+def test_proba_rows_sum_to_one_and_argmax_is_predict(seed, n, k):
+    X, y = mixed_data(seed, n, k=k, noise=0.4)
+    tree = DecisionTree(kinds=MIXED).fit(X, y)
+    Q, _ = mixed_data(seed + 7, 100)
+    proba = tree.predict_proba(Q)
+    assert proba.shape == (100, len(tree.classes_))
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0)
+    np.testing.assert_array_equal(tree.classes_[proba.argmax(axis=1)], tree.predict(Q))
+
+
+def test_plurality_ties_go_to_lowest_class():
+    tree = DecisionTree().fit([[0.0]] * 4, ["b", "a", "b", "a"])
+    assert tree.predict([[0.0]])[0] == "a"
+
+
+@quick
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 300))
+def test_all_compiled_paths_agree(seed, n):
+    X, y = mixed_data(seed, n, noise=0.3)
+    tree = DecisionTree(kinds=MIXED, prune=seed % 2 == 0).fit(X, y)
+    Q, _ = mixed_data(seed + 3, 200)
+    Q[:5, 2] = 9.0  # unseen categories
+    Q[5:10, 1] += TWO_PI * 3  # angles far out of range
+    leaves = tree.apply(Q)
+    assert leaves.dtype == np.int64
+    assert [tree.apply_one(r) for r in Q] == leaves.tolist()
+    assert [tree.apply_one(r.tolist()) for r in Q[:20]] == leaves[:20].tolist()
+    assert [leaf_of(tree, r) for r in Q[:50]] == leaves[:50].tolist()
+    np.testing.assert_array_equal(tree.predict(Q),
+                                  tree.classes_[tree.leaf_plurality_[leaves]])
+    np.testing.assert_array_equal(tree.predict_proba(Q), tree.leaf_proba_[leaves])
+
+
+def test_batched_walk_is_chunked_consistently():
+    X, y = mixed_data(5, 400, noise=0.3)
+    tree = DecisionTree(kinds=MIXED).fit(X, y)
+    Q, _ = mixed_data(6, 40000)
+    leaves = tree.apply(Q)
+    sample = np.random.default_rng(0).choice(len(Q), 300, replace=False)
+    assert [tree.apply_one(Q[i]) for i in sample] == leaves[sample].tolist()
+
+
+def test_compiled_tables():
+    X, y = mixed_data(8, 300, noise=0.3)
+    tree = DecisionTree(kinds=MIXED).fit(X, y)
+    for name in ("node_feature_", "node_inside_", "node_outside_", "node_leaf_",
+                 "leaf_plurality_"):
+        assert getattr(tree, name).dtype == np.int64
+    for name in ("node_lo_", "node_hi_", "leaf_counts_", "leaf_proba_", "leaf_cdf_"):
+        assert getattr(tree, name).dtype == np.float64
+    leafy = tree.node_feature_ < 0
+    assert (tree.node_leaf_[leafy] >= 0).all() and (tree.node_leaf_[~leafy] == -1).all()
+    assert sorted(tree.node_leaf_[leafy]) == list(range(tree.n_leaves_))
+    assert (tree.leaf_cdf_[:, -1] == 1.0).all()
+    assert (np.diff(tree.leaf_cdf_, axis=1) >= 0).all()
+    np.testing.assert_allclose(tree.leaf_proba_,
+                               tree.leaf_counts_ / tree.leaf_counts_.sum(1)[:, None])
+    assert tree.kinds_ == tuple(MIXED) and tree.n_features_in_ == 3
+
+
+def test_draw_matches_searchsorted_and_draw_many():
+    tree = DecisionTree.from_dict({
+        "classes": ["a", "b", "c", "d"], "kinds": ["continuous"],
+        "nodes": [{"feature": 0, "lo": "-inf", "hi": 0.0, "inside": 1, "outside": 2},
+                  {"leaf": 0}, {"leaf": 1}],
+        "leaves": [[1, 0, 2, 1], [0.1, 0.2, 0.7, 0]],
+    })
+    rng = np.random.default_rng(0)
+    u = np.concatenate([rng.random(2000), tree.leaf_cdf_.ravel(),
+                        [0.0, np.nextafter(1.0, 0.0)]])
+    u = u[u < 1.0]
+    leaves = rng.integers(0, 2, len(u))
+    many = tree.draw_many(leaves, u)
+    one = [tree.draw(int(lf), float(x)) for lf, x in zip(leaves, u, strict=True)]
+    ref = [min(int(np.searchsorted(tree.leaf_cdf_[lf], x, side="right")), 3)
+           for lf, x in zip(leaves, u, strict=True)]
+    assert many.tolist() == one == ref
+    # zero-probability classes are never drawn
+    assert 3 not in [c for c, lf in zip(one, leaves, strict=True) if lf == 1]
+    assert 1 not in [c for c, lf in zip(one, leaves, strict=True) if lf == 0]
+
+
+def test_stochastic_draws_follow_leaf_proportions():
+    y = ["a"] * 20 + ["b"] * 50 + ["c"] * 30
+    tree = DecisionTree(stochastic=True, random_state=0).fit(np.zeros((100, 1)), y)
+    assert tree.n_leaves_ == 1
+    draws = tree.predict(np.zeros((30000, 1)))
+    observed = np.array([(draws == c).sum() for c in "abc"])
+    expected = np.array([0.2, 0.5, 0.3]) * len(draws)
+    chi2 = ((observed - expected) ** 2 / expected).sum()
+    assert chi2 < 13.8  # 99.9% quantile with 2 degrees of freedom
+    assert (tree.predict_proba(np.zeros((1, 1))) == [[0.2, 0.5, 0.3]]).all()
+
+
+def test_stochastic_predict_is_repeatable_with_a_seed():
+    X, y = mixed_data(11, 300, noise=0.5)
+    fit = lambda seed: DecisionTree(  # noqa: E731
+        kinds=MIXED, stochastic=True, random_state=seed).fit(X, y)
+    a, b, c = fit(42).predict(X), fit(42).predict(X), fit(43).predict(X)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    gen = np.random.default_rng(5)
+    assert DecisionTree(stochastic=True, random_state=gen).fit(X, y).rng_ is gen
+
+
+def test_tiny_data_gives_a_leaf():
+    tree = DecisionTree(kinds=MIXED).fit([[0.5, 1.0, 2.0]], ["search"])
+    assert tree.n_leaves_ == 1 and tree.depth_ == 0
+    assert list(tree.predict([[9.0, -4.0, 1.0]])) == ["search"]
+    assert tree.apply_one([0.0, 0.0, 0.0]) == 0
+    one_class = DecisionTree().fit(np.arange(10.0)[:, None], [3] * 10)
+    assert one_class.n_leaves_ == 1 and one_class.predict([[1.0]])[0] == 3
+
+
+def test_pruning_shrinks_noisy_trees_without_hurting_accuracy():
+    X, y = mixed_data(21, 3000, noise=0.3)
+    Q, yq = mixed_data(22, 3000, noise=0.0)
+    grown = DecisionTree(kinds=MIXED, prune=False).fit(X, y)
+    pruned = DecisionTree(kinds=MIXED).fit(X, y)
+    harsh = DecisionTree(kinds=MIXED, confidence=0.01).fit(X, y)
+    assert pruned.n_leaves_ < grown.n_leaves_ / 2
+    assert harsh.n_leaves_ <= pruned.n_leaves_
+    acc = lambda t: (t.predict(Q) == yq).mean()  # noqa: E731
+    assert acc(pruned) >= acc(grown) - 0.02
+
+
+def test_pessimistic_error_bound():
+    p = _c45.Pruner(np.zeros((1, 1)), np.zeros(1, dtype=np.int64), 2, 0.25)
+    # no errors: the exact binomial bound (C4.5 book: U25%(6, 0) = 0.206)
+    assert p.add_errs(6, 0) / 6 == pytest.approx(0.206, abs=1e-3)
+    assert p.add_errs(1, 0) == pytest.approx(0.75)
+    assert p.add_errs(6, 6) == 0.0
+    halfway = (p.add_errs(6, 0) + p.add_errs(6, 1)) / 2
+    assert p.add_errs(6, 0.5) == pytest.approx(halfway)
+    # otherwise the normal approximation with z = 0.6745 (as J48 and C4.5's code)
+    n, e, z = 16, 3, 0.6745
+    f = e + 0.5
+    u = n * (f + z * z / 2 + z * math.sqrt(f * (1 - f / n) + z * z / 4)) / (n + z * z)
+    assert p.add_errs(n, e) == pytest.approx(u - e, abs=1e-4)
+    assert (e + p.add_errs(n, e)) / n == pytest.approx(0.2957, abs=1e-4)
+
+
+# -- fixed trees and the file form -----------------------------------------------------
+
+HAND = {
+    "classes": ["go", "stop"],
+    "kinds": ["continuous", "toroidal"],
+    "nodes": [
+        {"feature": 0, "lo": "-inf", "hi": 1.0, "inside": 1, "outside": 2},
+        {"leaf": 0},
+        {"feature": 1, "lo": 1.0, "hi": 2.0, "inside": 3, "outside": 4},
+        {"leaf": 1},
+        {"leaf": 2},
+    ],
+    "leaves": [[1, 0], [0, 1], [3, 1]],
+}
+
+
+def test_hand_written_tree():
+    tree = DecisionTree.from_dict(HAND)
+    got = tree.predict([[0.5, 0.0], [2.0, 1.5], [2.0, 1.5 + TWO_PI], [2.0, 0.5]])
+    assert list(got) == ["go", "stop", "stop", "go"]
+    again = DecisionTree.from_dict(json.loads(json.dumps(tree.to_dict())))
+    assert again.to_dict() == tree.to_dict()
+
+
+def test_constant_tree():
+    tree = DecisionTree.constant(["wander", "home"], "wander", 2)
+    assert list(tree.classes_) == ["home", "wander"]
+    assert list(tree.predict(np.zeros((3, 2)))) == ["wander"] * 3
+    assert tree.apply_one([1.0, 2.0]) == 0 and tree.draw(0, 0.999) == 1
+    no_features = DecisionTree.constant([1, 2], 2, 0)
+    assert no_features.predict(np.zeros((2, 0))).tolist() == [2, 2]
+    with pytest.raises(ValidationError, match="label 'x' is not one of"):
+        DecisionTree.constant(["a"], "x", 1)
+    with pytest.raises(ValidationError, match="kinds"):
+        DecisionTree.constant(["a"], "a", 2, kinds=["toroidal"])
+
+
+@quick
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 200), labels=st.booleans(),
+       stochastic=st.booleans())
+def test_json_round_trip(seed, n, labels, stochastic):
+    X, y = mixed_data(seed, n, noise=0.3)
+    if labels:
+        y = np.array(["idle", "seek", "flee"])[y]
+    tree = DecisionTree(kinds=MIXED, stochastic=stochastic, random_state=seed % 1000,
+                        min_leaf=1 + seed % 3, confidence=0.1 + (seed % 4) / 10,
+                        prune=seed % 5 != 0).fit(X, y)
+    d = tree.to_dict()
+    text = json.dumps(d, allow_nan=False)
+    back = DecisionTree.from_dict(json.loads(text))
+    assert back.to_dict() == d
+    assert back.get_params() | {"kinds": None} == tree.get_params() | {"kinds": None}
+    Q, _ = mixed_data(seed + 1, 100)
+    np.testing.assert_array_equal(back.predict(Q), tree.predict(Q))
+    np.testing.assert_array_equal(back.predict_proba(Q), tree.predict_proba(Q))
+    np.testing.assert_array_equal(back.leaf_cdf_, tree.leaf_cdf_)
+    assert back.classes_.tolist() == tree.classes_.tolist()
+
+
+def broken(change):
+    d = copy.deepcopy(HAND)
+    change(d)
+    return d
+
+
+def _set(path, value):
+    def change(d):
+        *head, last = path
+        for key in head:
+            d = d[key]
+        d[last] = value
+    return change
+
+
+def _delete(path):
+    def change(d):
+        *head, last = path
+        for key in head:
+            d = d[key]
+        del d[last]
+    return change
+
+
+BAD = [
+    ([], "tree: expected an object"),
+    ({**HAND, "extra": 1}, "tree: unknown field 'extra'"),
+    (broken(_delete(["classes"])), "tree.classes: missing field"),
+    (broken(_set(["classes"], "go")), "tree.classes: expected a list"),
+    (broken(_set(["classes"], [])), "tree.classes: needs at least one class"),
+    (broken(_set(["classes"], ["stop", "go"])),
+     "tree.classes[1]: classes must be sorted"),
+    (broken(_set(["classes"], ["go", 3])), "tree.classes[1]: 3 is not a label"),
+    (broken(_set(["kinds", 1], "angular")), "tree.kinds[1]: unknown feature kind"),
+    (broken(_set(["kinds", 1], 7)), "tree.kinds[1]: expected a kind name"),
+    (broken(_set(["kinds"], ["continuous"])),
+     "tree.nodes[2].feature: feature index 1 out of range [0, 1)"),
+    (broken(_set(["format"], "other")), "tree.format: expected"),
+    (broken(_set(["version"], 2)), "tree.version: unknown version 2"),
+    (broken(_set(["params"], {"min_leaf": 0})), "tree.params.min_leaf: must be an int"),
+    (broken(_set(["params"], {"depth": 3})), "tree.params: unknown field 'depth'"),
+    (broken(_set(["params"], {"confidence": 0.9})), "tree.params.confidence: must be"),
+    (broken(_set(["nodes"], [])), "tree.nodes: needs at least one node"),
+    (broken(_set(["nodes", 3], "leaf")), "tree.nodes[3]: expected an object"),
+    (broken(_set(["nodes", 2, "inside"], 9)),
+     "tree.nodes[2].inside: node index 9 out of range [0, 5)"),
+    (broken(_set(["nodes", 2, "inside"], -1)), "tree.nodes[2].inside: node index -1"),
+    (broken(_set(["nodes", 2, "inside"], 1.5)),
+     "tree.nodes[2].inside: expected an int"),
+    (broken(_set(["nodes", 2, "inside"], True)),
+     "tree.nodes[2].inside: expected an int"),
+    (broken(_set(["nodes", 2, "inside"], 0)),
+     "tree.nodes[2].inside: node 0 is the root"),
+    (broken(_set(["nodes", 2, "inside"], 1)),
+     "tree.nodes[2].inside: node 1 already has a parent"),
+    (broken(_set(["nodes", 2, "inside"], 2)),
+     "tree.nodes[2].inside: node 2 already has a parent"),
+    (broken(_set(["nodes", 2, "outside"], 3)),
+     "tree.nodes[2].outside: node 3 already has a parent"),
+    (broken(_delete(["nodes", 2, "hi"])), "tree.nodes[2].hi: missing field"),
+    (broken(_set(["nodes", 2, "hi"], float("nan"))), "tree.nodes[2].hi: bound is NaN"),
+    (broken(_set(["nodes", 2, "hi"], "NaN")), "tree.nodes[2].hi: expected a number"),
+    (broken(_set(["nodes", 2, "hi"], 0.5)), "tree.nodes[2]: lo 1.0 > hi 0.5"),
+    (broken(_set(["nodes", 2, "feature"], 2)),
+     "tree.nodes[2].feature: feature index 2 out of range [0, 2)"),
+    (broken(_set(["nodes", 2, "feature"], "x")), "tree.nodes[2].feature: expected an"),
+    (broken(_set(["nodes", 2, "typo"], 1)), "tree.nodes[2]: unknown field 'typo'"),
+    (broken(_set(["nodes", 3], {"leaf": 5})),
+     "tree.nodes[3].leaf: leaf index 5 out of range [0, 3)"),
+    (broken(_set(["nodes", 3], {"leaf": 0})),
+     "tree.nodes[3].leaf: leaf 0 is already used by nodes[1]"),
+    (broken(_set(["nodes", 3], {"leaf": 1, "hi": 2})), "tree.nodes[3]: unknown field"),
+    (broken(lambda d: d["leaves"].append([1, 1])), "tree.leaves[3]: no node uses"),
+    (broken(_set(["leaves", 1], [0, 0])), "tree.leaves[1]: all counts are zero"),
+    (broken(_set(["leaves", 1], [0, -1])), "tree.leaves[1][1]: a count must be"),
+    (broken(_set(["leaves", 1], [0, float("inf")])), "tree.leaves[1][1]: a count"),
+    (broken(_set(["leaves", 1], [1])), "tree.leaves[1]: expected a list of 2"),
+    (broken(_set(["leaves", 1], "1")), "tree.leaves[1]: expected a list of 2"),
+    (broken(_set(["leaves"], [])), "tree.leaves: needs at least one leaf"),
+]
+
+
+@pytest.mark.parametrize(("data", "message"), BAD, ids=[m for _, m in BAD])
+def test_from_dict_rejects(data, message):
+    with pytest.raises(ValidationError) as err:
+        DecisionTree.from_dict(data)
+    assert str(err.value).startswith(message), str(err.value)
+
+
+def test_from_dict_rejects_cycles_and_unreachable_nodes():
+    d = {"classes": [0, 1], "kinds": ["continuous"], "leaves": [[1, 0], [0, 1]],
+         "nodes": [{"feature": 0, "lo": None, "hi": 0, "inside": 1, "outside": 2},
+                   {"leaf": 0}, {"leaf": 1},
+                   {"feature": 0, "lo": None, "hi": 0, "inside": 4, "outside": 5},
+                   {"feature": 0, "lo": None, "hi": 0, "inside": 3, "outside": 6},
+                   {"leaf": 2}, {"leaf": 3}]}
+    d["leaves"] += [[1, 1], [2, 1]]
+    with pytest.raises(ValidationError, match=r"^tree\.nodes\[3\]: not reachable"):
+        DecisionTree.from_dict(d)
+    with pytest.raises(ValidationError, match=r"^hfa\.states\[0\]\.tree\.nodes\[3\]"):
+        DecisionTree.from_dict(d, where="hfa.states[0].tree")
+
+
+def test_from_dict_never_leaks_builtin_errors():
+    rng = np.random.default_rng(0)
+    good = DecisionTree(kinds=MIXED).fit(*mixed_data(0, 200)).to_dict()
+    junk = [None, 0, -1, 10**30, 1.5, "x", [], {}, [0], {"leaf": 0}, float("nan")]
+    for _ in range(400):
+        d = copy.deepcopy(good)
+        target = d
+        key = rng.choice(list(d))
+        value = d[key]
+        while isinstance(value, list | dict) and value and rng.random() < 0.7:
+            target = value
+            key = (rng.integers(len(value)) if isinstance(value, list)
+                   else rng.choice(list(value)))
+            value = target[key]
+        target[key] = junk[rng.integers(len(junk))]
+        try:
+            DecisionTree.from_dict(d)
+        except ValidationError as err:
+            assert str(err).startswith("tree")
+    DecisionTree.from_dict(good)
+
+
+def test_from_dict_accepts_null_bounds():
+    d = copy.deepcopy(HAND)
+    d["nodes"][0]["lo"] = None
+    d["nodes"][0]["hi"] = 1
+    assert DecisionTree.from_dict(d).node_lo_[0] == -np.inf
+
+
+# -- parameters and errors -------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("params", "message"), [
+    ({"min_leaf": 0}, "The 'min_leaf' parameter of DecisionTree must be an int >= 1. "
+                      "Got 0 instead."),
+    ({"min_leaf": 2.0}, "The 'min_leaf' parameter of DecisionTree must be an int"),
+    ({"min_leaf": True}, "The 'min_leaf' parameter"),
+    ({"confidence": 0.7}, "The 'confidence' parameter of DecisionTree must be a float "
+                          "in (0, 0.5]. Got 0.7 instead."),
+    ({"confidence": 0}, "The 'confidence' parameter"),
+    ({"stochastic": "yes"}, "The 'stochastic' parameter of DecisionTree must be a "
+                            "bool. Got 'yes' instead."),
+    ({"prune": 1}, "The 'prune' parameter of DecisionTree must be a bool."),
+    ({"random_state": -1}, "The 'random_state' parameter of DecisionTree must be None"),
+    ({"random_state": "seed"}, "The 'random_state' parameter"),
+    ({"kinds": ["continuous"]}, "The 'kinds' parameter of DecisionTree names 1 kinds "
+                                "but X has 3 columns."),
+    ({"kinds": ["continuous", "angle", "categorical"]},
+     "The 'kinds' parameter of DecisionTree must name a kind per column"),
+    ({"kinds": "continuous"}, "The 'kinds' parameter of DecisionTree must be None or"),
+])
+def test_parameter_errors(params, message):
+    X, y = mixed_data(0, 20)
+    tree = DecisionTree(**params)  # __init__ only stores
+    with pytest.raises(ValidationError) as err:
+        tree.fit(X, y)
+    assert str(err.value).startswith(message), str(err.value)
+
+
+def test_data_errors():
+    X, y = mixed_data(0, 20)
+    with pytest.raises(ValueError, match="at least one example"):
+        DecisionTree().fit(np.zeros((0, 2)), [])
+    with pytest.raises(ValueError, match=r"X\[3, 1\] is nan"):
+        bad = X.copy()
+        bad[3, 1] = np.nan
+        DecisionTree().fit(bad, y)
+    with pytest.raises(ValueError, match="one label per row"):
+        DecisionTree().fit(X, y[:-1])
+    with pytest.raises(ValueError, match="must be 2-D"):
+        DecisionTree().fit(X[:, 0], y)
+    with pytest.raises(ValueError, match="cannot be sorted"):
+        DecisionTree().fit(X[:2], np.array(["a", 1], dtype=object))
+    tree = DecisionTree(kinds=MIXED).fit(X, y)
+    with pytest.raises(ValueError, match="X has 2 columns, but this DecisionTree "
+                                         "expects 3"):
+        tree.predict(X[:, :2])
+    with pytest.raises(ValueError, match="row has 2 values, but this DecisionTree "
+                                         "expects 3"):
+        tree.apply_one([1.0, 2.0])
+    with pytest.raises(ValueError, match="NaN"):
+        tree.predict([[0.0, np.nan, 0.0]])
+    with pytest.raises(ValueError, match="infinite angle"):
+        tree.predict([[0.0, np.inf, 0.0]])
+    angle_first = DecisionTree.from_dict({**HAND, "kinds": ["toroidal", "continuous"]})
+    with pytest.raises(ValueError, match=r"row\[0\] = nan is not a finite angle"):
+        angle_first.apply_one([np.nan, 0.0])
+    assert tree.predict(np.zeros((0, 3))).shape == (0,)
+
+
+def test_not_fitted():
+    tree = DecisionTree()
+    for call in (lambda: tree.predict([[0.0]]), lambda: tree.predict_proba([[0.0]]),
+                 lambda: tree.apply([[0.0]]), lambda: tree.apply_one([0.0]),
+                 tree.to_dict, lambda: tree.n_leaves_):
+        with pytest.raises(NotFittedError, match="not fitted yet"):
+            call()
+
+
+def test_estimator_contract():
+    tree = DecisionTree(kinds=MIXED, min_leaf=3)
+    assert tree.get_params()["min_leaf"] == 3 and not hasattr(tree, "classes_")
+    assert repr(tree) == ("DecisionTree(kinds=['continuous', 'toroidal', "
+                          "'categorical'], min_leaf=3)")
+    X, y = mixed_data(0, 50)
+    assert tree.fit(X, y) is tree
+    assert tree.classes_.tolist() == sorted(set(y.tolist()))
+    first = tree.to_dict()
+    assert tree.fit(X, y).to_dict() == first  # refitting gives the same tree
