@@ -14,13 +14,14 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from hfa_marl.demonstrators import Demonstrator, ScriptedDemonstrator
 from hfa_marl.envs.config import ForagingConfig, Layout, draw_layout
 from hfa_marl.envs.world import ForagingWorld
-from hfa_marl.library import Library
+from hfa_marl.library import Library, default_library_path
 from hfa_marl.model import HFA
 from hfa_marl.training import TrainingSession
 
@@ -33,14 +34,19 @@ ARRIVE = 2.0
 
 
 class GoTo(ScriptedDemonstrator):
-    """Bang-bang servoing: turn toward A until it is ahead, go forward, done when close."""
+    """Bang-bang servoing: turn toward A until it is ahead, go forward, done when close.
+
+    Like a person, it corrects the heading only once it is clearly off (more than 3/4
+    of a turn step), so one turn lands well inside the dead band: a dead band of half a
+    turn step makes every correction overshoot to the other edge and chatter.
+    """
 
     choices = ("rotate-left", "rotate-right", "forward", "done")
 
     def __init__(self, target: str, *, turn_rate: float = math.pi / 8,
                  arrive: float = ARRIVE, **kw):
         super().__init__(**kw)
-        self.target, self.tol, self.arrive = target, turn_rate / 2, arrive
+        self.target, self.tol, self.arrive = target, 0.75 * turn_rate, arrive
 
     def want(self, f: Mapping[str, float], current: str, done: bool) -> str:
         if f[f"distance-to({self.target})"] < self.arrive:
@@ -336,4 +342,21 @@ def train_forage_hierarchy(
     lib.add(train_deposit(lib, seed, episodes=b.deposit, **kw).train())
     say("forage")
     lib.add(train_forage(lib, seed, episodes=b.forage, **kw).train())
+    return lib
+
+
+#: The shipped library's behaviors, in training order.
+SHIPPED = ("go-to", "harvest", "deposit", "forage")
+
+
+def build_library(
+    seed: int = 0, out: str | Path | None = None, *,
+    progress: Callable[[str], None] | None = None,
+) -> Library:
+    """Train every shipped behavior from its scripted demonstrator, deterministically
+    from ``seed``, and save the library to ``out`` (default: the repository's or the
+    installed package's ``library/`` folder)."""
+    lib = train_forage_hierarchy(seed, progress=progress)
+    target = Path(out) if out is not None else default_library_path()
+    lib.save(target)
     return lib

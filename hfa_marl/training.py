@@ -182,6 +182,7 @@ class TrainingSession:
             "states": self._state_specs,
             "features": [list(f) for f in self._feature_specs],
             "parameters": list(self.parameters),
+            "description": self.description,
         }
 
     # -- episodes ---------------------------------------------------------------------
@@ -461,6 +462,7 @@ class TrainingSession:
             header.get("parameters", ()),
             library,
             log=log,
+            description=header.get("description", ""),
             **kwargs,
         )
 
