@@ -43,8 +43,23 @@ class CompiledNode:
     kind: list[int]
     action: list[int]
     child: list[CompiledNode | None]
-    # per state: ("const", to) | ("tree", tree, class->state, cols+done) | ("fn", ...)
+    # per state: ("const", to) | ("tree", tree, class->state, pure leaves) | ("fn", f)
     trans: list[tuple] = field(default_factory=list)
+    # array forms, filled once the states are known
+    const_next: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    action_table: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    done_state: int = -1
+    has_children: bool = False
+
+    def finish(self) -> None:
+        k = len(self.kind)
+        self.const_next = np.array(
+            [t[1] if t[0] == "const" else i for i, t in enumerate(self.trans)],
+            dtype=np.int64,
+        )
+        self.action_table = np.array(self.action, dtype=np.int64)
+        self.done_state = next((i for i in range(k) if self.kind[i] == _DONE), -1)
+        self.has_children = any(c is not None for c in self.child)
 
 
 def compile_hierarchy(
@@ -90,11 +105,13 @@ def compile_hierarchy(
                 cls_state = np.array(
                     [names.index(str(c)) for c in t.tree.classes_], dtype=np.int64
                 )
-                node.trans.append(("tree", t.tree, cls_state))
+                pure = t.tree.leaf_proba_.max(axis=1) >= 1.0
+                node.trans.append(("tree", t.tree, cls_state, pure))
             elif isinstance(t, Function):
                 node.trans.append(("fn", t))
             else:
                 raise ValidationError(f"{hfa.name}: unknown transition {t!r}")
+        node.finish()
         return node
 
     build(behavior, dict(bind or {}), 0)
@@ -155,78 +172,84 @@ class VectorRuntime:
     # -- one node ----------------------------------------------------------------
 
     @staticmethod
-    def _groups(st: np.ndarray, n_states: int) -> list[tuple[int, np.ndarray]]:
-        """Positions (into ``st``) of the agents in each state, one argsort."""
+    def _positions(st: np.ndarray, n_states: int) -> dict[int, np.ndarray]:
+        """Positions (into ``st``) of the agents in each state that has any."""
         if n_states == 1:
-            return [(0, np.arange(len(st)))]
-        order = np.argsort(st, kind="stable")
-        bounds = np.searchsorted(st[order], np.arange(n_states + 1))
-        return [
-            (k, order[bounds[k]:bounds[k + 1]])
-            for k in range(n_states)
-            if bounds[k + 1] > bounds[k]
-        ]
+            return {0: np.arange(len(st))}
+        counts = np.bincount(st, minlength=n_states)
+        present = np.flatnonzero(counts)
+        if len(present) == 1:
+            return {int(present[0]): np.arange(len(st))}
+        return {int(k): np.flatnonzero(st == k) for k in present}
 
     def _decide(self, node: CompiledNode, idx: np.ndarray, obs: np.ndarray) -> None:
         """The transition half of a tick for agents ``idx``, children first."""
         state = self.state[node.id]
         st = state[idx]
-        n_states = len(node.kind)
-        groups = self._groups(st, n_states)
-        nxt = st.copy()
-        for k, pos in groups:
+        groups = self._positions(st, len(node.kind))
+        nxt = node.const_next[st]  # constants (and "stay") in one gather
+        for k, pos in groups.items():
             t = node.trans[k]
-            who = idx[pos]
             child = node.child[k]
+            if child is None and t[0] == "const":
+                continue
+            who = idx[pos]
+            child_done = None
             if child is not None:
                 self._decide(child, who, obs)
                 child_done = self.done[child.id][who]
-            else:
-                child_done = None
-            if t[0] == "const":
-                nxt[pos] = t[1]
-            elif t[0] == "tree":
-                _, tree, cls_state = t
-                x = np.empty((len(who), len(node.cols) + 1), dtype=np.float64)
-                x[:, :-1] = obs[who[:, None], node.cols]
-                x[:, -1] = False if child_done is None else child_done
-                leaves = tree.apply(x)
-                if self.stochastic:
-                    counter = self.ticks[who] * np.uint64(DRAWS_PER_TICK)
-                    u = uniforms(self.keys[who], counter + np.uint64(node.depth))
-                    cls = tree.draw_many(leaves, u)
-                else:
-                    cls = tree.leaf_plurality_[leaves]
-                nxt[pos] = cls_state[cls]
-            else:
+            if t[0] == "tree":
+                nxt[pos] = self._tree_next(node, t, who, child_done, obs)
+            elif t[0] == "fn":
                 flags = np.zeros(len(who), dtype=bool) if child_done is None \
                     else child_done
                 nxt[pos] = self._function(node, k, t[1], obs[who][:, node.cols], flags)
         # entering a different HFA state resets that child, in bulk
-        changed = nxt != st
-        if changed.any():
-            for k in range(n_states):
-                child = node.child[k]
-                if child is None:
-                    continue
-                entering = idx[changed & (nxt == k)]
-                if len(entering):
-                    self.state[child.id][entering] = 0
-                    self.done[child.id][entering] = False
+        if node.has_children:
+            entered = nxt != st
+            if entered.any():
+                for k in np.unique(nxt[entered]).tolist():
+                    child = node.child[k]
+                    if child is not None:
+                        who = idx[entered & (nxt == k)]
+                        self.state[child.id][who] = 0
+                        self.done[child.id][who] = False
         state[idx] = nxt
+
+    def _tree_next(
+        self, node: CompiledNode, t: tuple, who: np.ndarray,
+        child_done: np.ndarray | None, obs: np.ndarray,
+    ) -> np.ndarray:
+        _, tree, cls_state, pure = t
+        x = np.empty((len(who), len(node.cols) + 1), dtype=np.float64)
+        for j, c in enumerate(node.cols.tolist()):
+            x[:, j] = obs[:, c].take(who)
+        x[:, -1] = False if child_done is None else child_done
+        leaves = tree.apply(x)
+        cls = tree.leaf_plurality_.take(leaves)
+        if self.stochastic:
+            # only impure leaves need a draw (same numbers as drawing for all)
+            mixed = np.flatnonzero(~pure.take(leaves))
+            if len(mixed):
+                w = who[mixed]
+                counter = self.ticks[w] * np.uint64(DRAWS_PER_TICK) + \
+                    np.uint64(node.depth)
+                cls[mixed] = tree.draw_many(leaves[mixed], uniforms(self.keys[w], counter))
+        return cls_state.take(cls)
 
     def _perform(self, node: CompiledNode, idx: np.ndarray, actions: np.ndarray) -> None:
         """The behavior half: atomic actions, done flags; children perform theirs."""
         st = self.state[node.id][idx]
-        for k, pos in self._groups(st, len(node.kind)):
-            who = idx[pos]
-            kind = node.kind[k]
-            if kind == _HFA:
-                self._perform(node.child[k], who, actions)
-            else:
-                if kind == _DONE:
-                    self.done[node.id][who] = True
-                actions[who] = node.action[k]
+        actions[idx] = node.action_table.take(st)
+        if node.done_state >= 0:
+            raised = idx[st == node.done_state]
+            if len(raised):
+                self.done[node.id][raised] = True
+        if node.has_children:
+            for k, pos in self._positions(st, len(node.kind)).items():
+                child = node.child[k]
+                if child is not None:
+                    self._perform(child, idx[pos], actions)
 
     def _function(
         self, node: CompiledNode, k: int, fn: Function, x: np.ndarray, child_done: np.ndarray
