@@ -28,6 +28,7 @@ import sys
 import time
 
 import numpy as np
+
 from hfa_marl.envs import ForagingWorld, foraging_v0
 
 WORLD_KW = {"food_per_patch": 10**6, "max_cycles": 10**9}

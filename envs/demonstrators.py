@@ -43,8 +43,14 @@ class GoTo(ScriptedDemonstrator):
 
     choices = ("rotate-left", "rotate-right", "forward", "done")
 
-    def __init__(self, target: str, *, turn_rate: float = math.pi / 8,
-                 arrive: float = ARRIVE, **kw):
+    def __init__(
+        self,
+        target: str,
+        *,
+        turn_rate: float = math.pi / 8,
+        arrive: float = ARRIVE,
+        **kw,
+    ):
         super().__init__(**kw)
         self.target, self.tol, self.arrive = target, 0.75 * turn_rate, arrive
 
@@ -108,11 +114,13 @@ class Forage(ScriptedDemonstrator):
 
 
 class WallFollow(ScriptedDemonstrator):
-    """Counter-clockwise wall following: keep the wall on the right at a set distance."""
+    """Counter-clockwise wall following: the wall on the right at a set distance."""
 
     choices = ("forward", "rotate-left", "rotate-right")
 
-    def __init__(self, *, near: float = 3.0, far: float = 6.0, front: float = 5.0, **kw):
+    def __init__(
+        self, *, near: float = 3.0, far: float = 6.0, front: float = 5.0, **kw
+    ):
         super().__init__(**kw)
         self.near, self.far, self.front = near, far, front
 
@@ -142,9 +150,13 @@ def run_episode(
     agent: int = 0,
     stop_on_done: bool = True,
     stop: Callable[[ForagingWorld], bool] | None = None,
+    max_corrections: int | None = None,
 ) -> int:
     """One demonstrated episode of ``agent`` (the other agents idle). Ends when the
     demonstrated HFA has performed ``done``, ``stop(world)`` holds, or ``max_ticks``.
+    While the session is autonomous the demonstrator acts as the trainer watching
+    the learned HFA: it presses a key (a correction) when the HFA is about to do
+    something it does not want, until the session holds ``max_corrections``.
     Returns the ticks run."""
     obs = world.reset(seed)
     if setup is not None:
@@ -156,12 +168,21 @@ def run_episode(
     idle = world.actions.index("idle")
     actions = np.full(world.n_agents, idle, dtype=np.int64)
     ticks = 0
-    for ticks in range(1, max_ticks + 1):
+    while ticks < max_ticks:
+        ticks += 1
         row = obs[agent]
         named = dict(zip(cols, row.tolist(), strict=True))
-        current = session.current
 
-        def choice(done: bool, named=named, current=current) -> str | None:
+        def choice(done: bool, named=named) -> str | None:
+            # while autonomous, the trainer judges what the HFA is about to do
+            if (
+                max_corrections is not None
+                and len(session.corrections) >= max_corrections
+            ):
+                return None
+            current = (
+                session.upcoming if session.upcoming is not None else session.current
+            )
             return demonstrator.choose(named, current, done)
 
         actions[agent] = session.act(row, choice)
@@ -190,159 +211,366 @@ class Budget:
     forage: int = 2
 
 
+@dataclass(frozen=True)
+class Episode:
+    """One situation to demonstrate in: a world, its reset seed, the session's
+    binding, how to set the agent up, and when the episode ends."""
+
+    world: ForagingWorld
+    seed: int
+    bind: Mapping[str, str] | None = None
+    setup: Callable[[ForagingWorld], None] | None = None
+    max_ticks: int = 400
+    stop_on_done: bool = True
+    stop: Callable[[ForagingWorld], bool] | None = None
+
+
+@dataclass
+class Lesson:
+    """How one behavior is taught: its session, its demonstrator, and a generator of
+    episodes (training and correction episodes come from the same generator, with
+    different random streams)."""
+
+    session: TrainingSession
+    demonstrator: ScriptedDemonstrator
+    episodes: Callable[[np.random.Generator, int], list[Episode]]
+
+    def teach(self, rng: np.random.Generator, n: int) -> TrainingSession:
+        for ep in self.episodes(rng, n):
+            run(self.session, self.demonstrator, ep)
+        return self.session
+
+    def correct(
+        self,
+        rng: np.random.Generator,
+        n: int,
+        trainer: ScriptedDemonstrator,
+        max_corrections: int,
+        *,
+        unlearn: bool,
+    ) -> int:
+        """Let the learned HFA run on ``n`` new episodes while ``trainer`` corrects
+        it, up to ``max_corrections`` in all; returns the corrections made."""
+        s = self.session
+        s.unlearn = unlearn
+        before = len(s.corrections)
+        s.autonomous()
+        for ep in self.episodes(rng, n):
+            if len(s.corrections) >= max_corrections:
+                break
+            run(s, trainer, ep, max_corrections=max_corrections)
+        s.demonstrate()
+        return len(s.corrections) - before
+
+
+def run(
+    session: TrainingSession,
+    demonstrator: Demonstrator,
+    ep: Episode,
+    max_corrections: int | None = None,
+) -> int:
+    return run_episode(
+        session,
+        ep.world,
+        demonstrator,
+        seed=ep.seed,
+        bind=ep.bind,
+        setup=ep.setup,
+        max_ticks=ep.max_ticks,
+        stop_on_done=ep.stop_on_done,
+        stop=ep.stop,
+        max_corrections=max_corrections,
+    )
+
+
 def _seeds(rng: np.random.Generator, n: int) -> list[int]:
     return [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]
 
 
-def _session_kwargs(log_dir, name: str) -> dict:
-    return {"log": None if log_dir is None else log_dir / f"{name}.jsonl"}
-
-
-def train_go_to(
-    seed: int = 0, *, episodes: int = 10, error_rate: float = 0.0,
-    config: ForagingConfig | None = None, log_dir=None,
-) -> TrainingSession:
-    """go-to(A): A is a marker (a waypoint) for the session; features distance-to(A)
-    and angle-to(A); the agent starts anywhere, sometimes already at A."""
-    cfg = config or ForagingConfig()
-    cfg = dataclasses.replace(cfg, n_agents=1, n_food_patches=0, n_waypoints=1,
-                              layout=None)
-    world = ForagingWorld(cfg)
-    rng = np.random.default_rng([seed, 1])
-    session = TrainingSession(
-        "go-to", ["rotate-left", "rotate-right", "forward"],
-        ["distance-to(A)", "angle-to(A)"], parameters=["A"],
-        description="Turn toward A, go forward, done when close (bang-bang servo).",
-        **_session_kwargs(log_dir, "go-to"),
-    )
-    demo = GoTo("waypoint-1", turn_rate=cfg.turn_rate, error_rate=error_rate,
-                seed=int(rng.integers(2**31)))
-    for k, s in enumerate(_seeds(rng, episodes)):
-        setup = None
-        if k % 5 == 4:  # corner case: already at the marker
-
-            def setup(w: ForagingWorld, s=s) -> None:
-                wp = w.waypoints[0]
-                off = np.random.default_rng(s).uniform(-1, 1, 2)
-                w.place(0, position=np.clip(wp + off, 0, cfg.arena_size))
-
-        run_episode(session, world, demo, seed=s, bind={"A": "waypoint-1"},
-                    setup=setup, max_ticks=300)
-    return session
+def _log(log_dir: str | Path | None, name: str) -> Path | None:
+    return None if log_dir is None else Path(log_dir) / f"{name}.jsonl"
 
 
 def _one_agent(config: ForagingConfig | None) -> ForagingConfig:
     return dataclasses.replace(config or ForagingConfig(), n_agents=1, layout=None)
 
 
-def train_harvest(
-    library: Mapping[str, HFA], seed: int = 0, *, episodes: int = 8,
-    error_rate: float = 0.0, config: ForagingConfig | None = None, log_dir=None,
-) -> TrainingSession:
+def go_to_lesson(
+    *,
+    error_rate: float = 0.0,
+    seed: int = 0,
+    config: ForagingConfig | None = None,
+    log_dir=None,
+) -> Lesson:
+    """go-to(A): A is a marker (a waypoint) for the session; features distance-to(A)
+    and angle-to(A); the agent starts anywhere, every fifth time already at A."""
+    cfg = dataclasses.replace(_one_agent(config), n_food_patches=0, n_waypoints=1)
+    world = ForagingWorld(cfg)
+    session = TrainingSession(
+        "go-to",
+        ["rotate-left", "rotate-right", "forward"],
+        ["distance-to(A)", "angle-to(A)"],
+        parameters=["A"],
+        description="Turn toward A, go forward, done when close (bang-bang servo).",
+        log=_log(log_dir, "go-to"),
+    )
+
+    def episodes(rng: np.random.Generator, n: int) -> list[Episode]:
+        out = []
+        for k, s in enumerate(_seeds(rng, n)):
+            setup = None
+            if k % 5 == 4:  # corner case: already at the marker
+
+                def setup(w: ForagingWorld, s=s) -> None:
+                    off = np.random.default_rng(s).uniform(-1, 1, 2)
+                    w.place(
+                        0, position=np.clip(w.waypoints[0] + off, 0, cfg.arena_size)
+                    )
+
+            out.append(Episode(world, s, {"A": "waypoint-1"}, setup, 300))
+        return out
+
+    demo = GoTo("waypoint-1", turn_rate=cfg.turn_rate, error_rate=error_rate, seed=seed)
+    return Lesson(session, demo, episodes)
+
+
+def harvest_lesson(
+    library: Mapping[str, HFA],
+    *,
+    error_rate: float = 0.0,
+    seed: int = 0,
+    config: ForagingConfig | None = None,
+    log_dir=None,
+) -> Lesson:
     """harvest: go-to bound to nearest-food, load-food, done; features food-below-me
     and food-stored-in-me. Corner cases rotate through the episodes: empty, partly
     loaded, already full, and patches too small to fill up at one."""
     cfg = _one_agent(config)
-    rng = np.random.default_rng([seed, 2])
     session = TrainingSession(
-        "harvest", [("go-to", {"A": "nearest-food"}), "load-food"],
-        ["food-below-me", "food-stored-in-me"], library=library,
+        "harvest",
+        [("go-to", {"A": "nearest-food"}), "load-food"],
+        ["food-below-me", "food-stored-in-me"],
+        library=library,
         description="Go to the nearest food and load until full; done when full.",
-        **_session_kwargs(log_dir, "harvest"),
+        log=_log(log_dir, "harvest"),
     )
-    demo = Harvest(cfg.capacity, error_rate=error_rate, seed=int(rng.integers(2**31)))
-    for k, s in enumerate(_seeds(rng, episodes)):
-        case = k % 4
-        world_cfg = cfg
-        if case == 3:  # the patch runs dry before the agent is full
-            lay = draw_layout(cfg, np.random.default_rng(s))
-            small = tuple((x, y, float(max(1, cfg.capacity // 2)))
-                          for x, y, _ in lay.patches)
-            world_cfg = dataclasses.replace(cfg, layout=Layout(
-                station=lay.station, patches=small, obstacles=lay.obstacles,
-                waypoints=lay.waypoints))
-        stored = {0: 0, 1: cfg.capacity // 2, 2: cfg.capacity, 3: 0}[case]
+    plain = ForagingWorld(cfg)
 
-        def setup(w: ForagingWorld, stored=stored) -> None:
-            w.place(0, stored=stored)
+    def episodes(rng: np.random.Generator, n: int) -> list[Episode]:
+        out = []
+        for k, s in enumerate(_seeds(rng, n)):
+            case = k % 4
+            world = plain
+            if case == 3:  # the patch runs dry before the agent is full
+                lay = draw_layout(cfg, np.random.default_rng(s))
+                small = tuple(
+                    (x, y, float(max(1, cfg.capacity // 2))) for x, y, _ in lay.patches
+                )
+                world = ForagingWorld(
+                    dataclasses.replace(
+                        cfg,
+                        layout=Layout(
+                            station=lay.station,
+                            patches=small,
+                            obstacles=lay.obstacles,
+                            waypoints=lay.waypoints,
+                        ),
+                    )
+                )
+            stored = {0: 0, 1: cfg.capacity // 2, 2: cfg.capacity, 3: 0}[case]
 
-        run_episode(session, ForagingWorld(world_cfg), demo, seed=s, setup=setup,
-                    max_ticks=800)
-    return session
+            def setup(w: ForagingWorld, stored=stored) -> None:
+                w.place(0, stored=stored)
+
+            out.append(Episode(world, s, None, setup, 800))
+        return out
+
+    return Lesson(
+        session, Harvest(cfg.capacity, error_rate=error_rate, seed=seed), episodes
+    )
 
 
-def train_deposit(
-    library: Mapping[str, HFA], seed: int = 0, *, episodes: int = 6,
-    error_rate: float = 0.0, config: ForagingConfig | None = None, log_dir=None,
-) -> TrainingSession:
+def deposit_lesson(
+    library: Mapping[str, HFA],
+    *,
+    error_rate: float = 0.0,
+    seed: int = 0,
+    config: ForagingConfig | None = None,
+    log_dir=None,
+) -> Lesson:
     """deposit: go-to bound to station, unload-food, done; features food-stored-in-me
     and distance-to(station). Corner case: already empty (done at once)."""
     cfg = _one_agent(config)
-    rng = np.random.default_rng([seed, 3])
     session = TrainingSession(
-        "deposit", [("go-to", {"A": "station"}), "unload-food"],
-        ["food-stored-in-me", "distance-to(station)"], library=library,
+        "deposit",
+        [("go-to", {"A": "station"}), "unload-food"],
+        ["food-stored-in-me", "distance-to(station)"],
+        library=library,
         description="Go to the station and unload; done when empty.",
-        **_session_kwargs(log_dir, "deposit"),
+        log=_log(log_dir, "deposit"),
     )
-    demo = Deposit(cfg.station_radius, error_rate=error_rate,
-                   seed=int(rng.integers(2**31)))
     world = ForagingWorld(cfg)
-    for k, s in enumerate(_seeds(rng, episodes)):
-        stored = [cfg.capacity, 0, max(1, cfg.capacity // 2)][k % 3]
 
-        def setup(w: ForagingWorld, stored=stored) -> None:
-            w.place(0, stored=stored)
+    def episodes(rng: np.random.Generator, n: int) -> list[Episode]:
+        out = []
+        for k, s in enumerate(_seeds(rng, n)):
+            stored = [cfg.capacity, 0, max(1, cfg.capacity // 2)][k % 3]
 
-        run_episode(session, world, demo, seed=s, setup=setup, max_ticks=400)
-    return session
+            def setup(w: ForagingWorld, stored=stored) -> None:
+                w.place(0, stored=stored)
+
+            out.append(Episode(world, s, None, setup, 400))
+        return out
+
+    return Lesson(
+        session, Deposit(cfg.station_radius, error_rate=error_rate, seed=seed), episodes
+    )
 
 
-def train_forage(
-    library: Mapping[str, HFA], seed: int = 0, *, episodes: int = 2,
-    error_rate: float = 0.0, config: ForagingConfig | None = None, log_dir=None,
+def forage_lesson(
+    library: Mapping[str, HFA],
+    *,
+    error_rate: float = 0.0,
+    seed: int = 0,
+    config: ForagingConfig | None = None,
+    log_dir=None,
     trips: int = 2,
-) -> TrainingSession:
+) -> Lesson:
     """forage: harvest and deposit, cycled on their done flags; no other feature."""
     cfg = _one_agent(config)
-    rng = np.random.default_rng([seed, 4])
     session = TrainingSession(
-        "forage", ["harvest", "deposit"], [], library=library,
+        "forage",
+        ["harvest", "deposit"],
+        [],
+        library=library,
         description="Harvest until full, deposit, repeat.",
-        **_session_kwargs(log_dir, "forage"),
+        log=_log(log_dir, "forage"),
     )
-    demo = Forage(error_rate=error_rate, seed=int(rng.integers(2**31)))
     world = ForagingWorld(cfg)
     goal = trips * cfg.capacity
 
     def enough(w: ForagingWorld) -> bool:
         return w.food_ledger()["deposited"] >= goal
 
-    for s in _seeds(rng, episodes):
-        run_episode(session, world, demo, seed=s, max_ticks=3000, stop_on_done=False,
-                    stop=enough)
-    return session
+    def episodes(rng: np.random.Generator, n: int) -> list[Episode]:
+        return [
+            Episode(world, s, None, None, 3000, False, enough) for s in _seeds(rng, n)
+        ]
+
+    return Lesson(session, Forage(error_rate=error_rate, seed=seed), episodes)
 
 
-def train_forage_hierarchy(
-    seed: int = 0, *, budget: Budget | None = None, error_rate: float = 0.0,
-    config: ForagingConfig | None = None, log_dir=None,
+def train_go_to(seed: int = 0, *, episodes: int = 10, **kw) -> TrainingSession:
+    return go_to_lesson(seed=seed, **kw).teach(
+        np.random.default_rng([seed, 1]), episodes
+    )
+
+
+def train_harvest(
+    library: Mapping[str, HFA], seed: int = 0, *, episodes: int = 8, **kw
+) -> TrainingSession:
+    return harvest_lesson(library, seed=seed, **kw).teach(
+        np.random.default_rng([seed, 2]), episodes
+    )
+
+
+def train_deposit(
+    library: Mapping[str, HFA], seed: int = 0, *, episodes: int = 6, **kw
+) -> TrainingSession:
+    return deposit_lesson(library, seed=seed, **kw).teach(
+        np.random.default_rng([seed, 3]), episodes
+    )
+
+
+def train_forage(
+    library: Mapping[str, HFA], seed: int = 0, *, episodes: int = 2, **kw
+) -> TrainingSession:
+    return forage_lesson(library, seed=seed, **kw).teach(
+        np.random.default_rng([seed, 4]), episodes
+    )
+
+
+LESSONS = (
+    ("go-to", "go_to"),
+    ("harvest", "harvest"),
+    ("deposit", "deposit"),
+    ("forage", "forage"),
+)
+
+
+def forage_curriculum(
+    seed: int = 0,
+    *,
+    budget: Budget | None = None,
+    error_rate: float = 0.0,
+    config: ForagingConfig | None = None,
+    log_dir=None,
     progress: Callable[[str], None] | None = None,
-) -> Library:
-    """go-to, harvest, deposit and forage, each trained on the ones before it."""
+) -> tuple[Library, dict[str, Lesson]]:
+    """Teach go-to, harvest, deposit and forage bottom-up, each on the ones before it;
+    returns the library and the lessons (their sessions hold the examples)."""
     b = budget or Budget()
     say = progress or (lambda _msg: None)
     lib = Library()
     kw = {"error_rate": error_rate, "config": config, "log_dir": log_dir}
-    say("go-to")
-    lib.add(train_go_to(seed, episodes=b.go_to, **kw).train())
-    say("harvest")
-    lib.add(train_harvest(lib, seed, episodes=b.harvest, **kw).train())
-    say("deposit")
-    lib.add(train_deposit(lib, seed, episodes=b.deposit, **kw).train())
-    say("forage")
-    lib.add(train_forage(lib, seed, episodes=b.forage, **kw).train())
-    return lib
+    makers = {
+        "go-to": lambda: go_to_lesson(seed=seed, **kw),
+        "harvest": lambda: harvest_lesson(lib, seed=seed, **kw),
+        "deposit": lambda: deposit_lesson(lib, seed=seed, **kw),
+        "forage": lambda: forage_lesson(lib, seed=seed, **kw),
+    }
+    lessons = {}
+    for k, (name, field_name) in enumerate(LESSONS, 1):
+        say(name)
+        lesson = makers[name]()
+        lesson.teach(np.random.default_rng([seed, k]), getattr(b, field_name))
+        lib.add(lesson.session.train())
+        lessons[name] = lesson
+    return lib, lessons
+
+
+def train_forage_hierarchy(seed: int = 0, **kw) -> Library:
+    """go-to, harvest, deposit and forage, each trained on the ones before it."""
+    return forage_curriculum(seed, **kw)[0]
+
+
+def correct_hierarchy(
+    lessons: Mapping[str, Lesson],
+    corrections: int,
+    *,
+    unlearn: bool,
+    seed: int = 0,
+    episodes: int = 10,
+) -> tuple[Library, int]:
+    """The trainer watches each learned behavior, bottom-up, and corrects it (an
+    error-free scripted demonstrator of the same behavior), until ``corrections``
+    have been made in all; each behavior is retrained and the library rebuilt on the
+    corrected children. Returns the new library and the corrections made."""
+    lib = Library()
+    made = 0
+    for k, (name, _) in enumerate(LESSONS, 1):
+        lesson = lessons[name]
+        lesson.session.use_library(lib)
+        trainer = _clean(lesson.demonstrator)
+        if made < corrections:
+            made += lesson.correct(
+                np.random.default_rng([seed, 100 + k]),
+                episodes,
+                trainer,
+                corrections - made + len(lesson.session.corrections),
+                unlearn=unlearn,
+            )
+        lib.add(lesson.session.train())
+    return lib, made
+
+
+def _clean(demo: ScriptedDemonstrator) -> ScriptedDemonstrator:
+    """The same demonstrator without mistakes: the trainer correcting knows better."""
+    import copy
+
+    clean = copy.copy(demo)
+    clean.error_rate = 0.0
+    return clean
 
 
 #: The shipped library's behaviors, in training order.
@@ -350,7 +578,9 @@ SHIPPED = ("go-to", "harvest", "deposit", "forage")
 
 
 def build_library(
-    seed: int = 0, out: str | Path | None = None, *,
+    seed: int = 0,
+    out: str | Path | None = None,
+    *,
     progress: Callable[[str], None] | None = None,
 ) -> Library:
     """Train every shipped behavior from its scripted demonstrator, deterministically

@@ -13,9 +13,10 @@ from typing import Any, ClassVar
 import gymnasium
 import numpy as np
 from gymnasium.spaces import Box, Discrete
+from pettingzoo import ParallelEnv
+
 from hfa_marl.envs.config import ForagingConfig
 from hfa_marl.envs.world import ACTIONS, ForagingWorld, agent_id, invalid_action_message
-from pettingzoo import ParallelEnv
 
 __all__ = ["ForagingEnv"]
 

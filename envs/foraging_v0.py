@@ -170,10 +170,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from hfa_marl.envs.config import ForagingConfig, Layout
-from hfa_marl.envs.foraging import ForagingEnv
 from pettingzoo import AECEnv
 from pettingzoo.utils.conversions import parallel_to_aec
+
+from hfa_marl.envs.config import ForagingConfig, Layout
+from hfa_marl.envs.foraging import ForagingEnv
 
 __all__ = ["ForagingConfig", "ForagingEnv", "Layout", "env", "parallel_env"]
 

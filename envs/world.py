@@ -24,8 +24,8 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from hfa_marl.envs.config import ForagingConfig, Layout, draw_layout
 
+from hfa_marl.envs.config import ForagingConfig, Layout, draw_layout
 from hfa_marl.features import FeatureKind
 
 #: The atomic behaviors, in action order (the ``Discrete`` action index).

@@ -4,10 +4,13 @@ Private to :mod:`hfa_marl.tree`, which owns the estimator, the compiled form and
 file form. The grown tree is a plain graph of :class:`Node`; :func:`compile_tree`
 flattens it into interval tests ``lo <= x < hi``.
 
-Scoring is vectorised: each ordered column keeps its row order sorted once at the
-root and filtered down the tree, so a node scores every threshold of every continuous
-column with one cumulative class-count array and a ``c log2 c`` lookup table (counts
-are integers: there are no weights, no missing values).
+The tree grows breadth first and scores a whole level at once: each ordered column
+is sorted once at the root, and the level's nodes sit side by side in that order
+(a stable sort by child keeps each node's part sorted), so every threshold of every
+continuous column of every node is scored with one cumulative class-count array and
+a ``c log2 c`` lookup table (counts are integers: no weights, no missing values).
+Arcs are scored per node over pairs of cut gaps, in blocks; categorical splits per
+node with one ``bincount``.
 """
 
 from __future__ import annotations
@@ -243,8 +246,12 @@ class Grower:
 
         Cuts sit in the gaps between distinct sorted angles, the wrap gap included;
         a pair of cuts is a partition. Only gaps between different classes are tried
-        (exact: see the notes); all valid pairs count for the MDL correction. Ties in
-        gain go to the widest pair of gaps, both rotation-invariant keys.
+        (that loses nothing: fix one cut and the other is a threshold on the circle
+        opened there); every valid pair counts in T for the MDL correction, as every
+        valid cut does for thresholds. Ties in gain go to the widest pair of gaps,
+        then to the smallest reading of the circle from a cut (:func:`key`); all
+        three keys are rotation-invariant, so only data that is itself symmetric
+        under some rotation can leave a tie, settled by position.
         """
         v = self.XT[r, o]
         yv = self.y[o]
@@ -275,19 +282,21 @@ class Grower:
         xl = self.xl
         best_g = -np.inf
         found: list[np.ndarray] = []  # rows of (gain, margin, a, b)
-        block = max(1, _BLOCK // max(1, k * self.K))
+        block = max(1, _BLOCK // k)
+        PcT = np.ascontiguousarray(Pc.T)
+        present = np.flatnonzero(counts).tolist()
         for a0 in range(0, k - 1, block):
             a1 = min(a0 + block, k - 1)
-            D = Pc[None, a0 + 1 :, :] - Pc[a0:a1, None, :]
-            nin = Pnc[None, a0 + 1 :] - Pnc[a0:a1, None]
+            nin = Pnc[None, a0 + 1 :] - Pnc[a0:a1, None]  # <= 0 unless b > a
             ok = (nin >= c) & (nin <= n - c)
-            ok &= np.arange(a0 + 1, k)[None, :] > np.arange(a0, a1)[:, None]
             if not ok.any():
                 continue
-            nin_c = np.where(ok, nin, 0)
-            D = np.where(ok[..., None], D, 0)
-            e_in = xl[nin_c] - xl[D].sum(-1)
-            e_out = xl[n - nin_c] - xl[counts - D].sum(-1)
+            nin = np.maximum(nin, 0)
+            e_in, e_out = xl.take(nin), xl.take(n - nin)
+            for kk in present:  # the same sums for a side, whichever side it is
+                Dk = np.maximum(PcT[kk, None, a0 + 1 :] - PcT[kk, a0:a1, None], 0)
+                e_in = e_in - xl.take(Dk)
+                e_out = e_out - xl.take(counts[kk] - Dk)
             g = np.where(ok, (e_tot - (e_in + e_out)) / n, -np.inf)
             gm = g.max()
             if gm < best_g - _TIE:
@@ -515,8 +524,8 @@ class Pruner:
         node.rows = rows
         node.counts = np.bincount(self.y[rows], minlength=self.K)
         if node.feature >= 0:
-            for ch, p in zip(node.children, route(node, rows, self.X, True),
-                             strict=True):
+            parts = route(node, rows, self.X, True)  # may add branches: first
+            for ch, p in zip(node.children, parts, strict=True):
                 self.redistribute(ch, p)
 
     def prune(self, node: Node) -> float:

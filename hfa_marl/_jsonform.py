@@ -32,7 +32,8 @@ def field(
         raise ValidationError(f"{here}: expected {_tname(types)}, got a boolean")
     if not isinstance(value, types):
         raise ValidationError(
-            f"{here}: expected {_tname(types)}, got {type(value).__name__} {value!r:.60}"
+            f"{here}: expected {_tname(types)}, "
+            f"got {type(value).__name__} {value!r:.60}"
         )
     return value
 
@@ -42,14 +43,21 @@ def no_extra(data: dict, allowed: set[str], path: str) -> None:
     extra = sorted(set(data) - allowed)
     if extra:
         raise ValidationError(
-            f"{path or '<root>'}: unknown field {extra[0]!r}; allowed: {sorted(allowed)}"
+            f"{path or '<root>'}: unknown field {extra[0]!r}; "
+            f"allowed: {sorted(allowed)}"
         )
 
 
 def _tname(types: type | tuple[type, ...]) -> str:
     ts = types if isinstance(types, tuple) else (types,)
-    names = {str: "a string", int: "an integer", float: "a number", list: "a list",
-             dict: "an object", bool: "a boolean"}
+    names = {
+        str: "a string",
+        int: "an integer",
+        float: "a number",
+        list: "a list",
+        dict: "an object",
+        bool: "a boolean",
+    }
     return " or ".join(names.get(t, t.__name__) for t in ts)
 
 
@@ -57,8 +65,8 @@ def hfa_from_json(
     data: Mapping[str, Any], resolve: Callable[[str], Any] | Mapping[str, Any]
 ):
     from hfa_marl.model import (
-        SCHEMA_VERSION,
         HFA,
+        SCHEMA_VERSION,
         Constant,
         State,
         Transition,
@@ -69,12 +77,24 @@ def hfa_from_json(
     lookup = resolve.__getitem__ if isinstance(resolve, Mapping) else resolve
     if not isinstance(data, dict):
         raise ValidationError("<root>: expected an object")
-    no_extra(data, {"schema", "name", "description", "parameters", "features", "states",
-                    "transitions"}, "")
+    no_extra(
+        data,
+        {
+            "schema",
+            "name",
+            "description",
+            "parameters",
+            "features",
+            "states",
+            "transitions",
+        },
+        "",
+    )
     schema = field(data, "schema", int, "")
     if schema != SCHEMA_VERSION:
         raise ValidationError(
-            f"schema: unknown schema version {schema}; this hfa-marl reads {SCHEMA_VERSION}"
+            f"schema: unknown schema version {schema}; "
+            f"this hfa-marl reads {SCHEMA_VERSION}"
         )
     name = field(data, "name", str, "")
     if not is_valid_name(name):
@@ -83,7 +103,9 @@ def hfa_from_json(
     params = field(data, "parameters", list, "", default=[])
     for i, p in enumerate(params):
         if not isinstance(p, str) or not is_valid_name(p):
-            raise ValidationError(f"parameters[{i}]: {p!r} is not a valid parameter name")
+            raise ValidationError(
+                f"parameters[{i}]: {p!r} is not a valid parameter name"
+            )
 
     features = []
     for i, f in enumerate(field(data, "features", list, "")):
@@ -112,7 +134,9 @@ def hfa_from_json(
         if has_atomic:
             behavior = field(s, "atomic", str, sp)
             if "bindings" in s:
-                raise ValidationError(f"{sp}.bindings: atomic behaviors take no bindings")
+                raise ValidationError(
+                    f"{sp}.bindings: atomic behaviors take no bindings"
+                )
             states.append(State(sname, behavior))
         else:
             child_name = field(s, "hfa", str, sp)
@@ -121,8 +145,13 @@ def hfa_from_json(
             except (KeyError, LookupError) as err:
                 raise ValidationError(
                     f"{sp}.hfa: behavior {child_name!r} is not in the library"
-                    + (f"; {err.args[0]}" if err.args and isinstance(err.args[0], str)
-                       and err.args[0] != child_name else "")
+                    + (
+                        f"; {err.args[0]}"
+                        if err.args
+                        and isinstance(err.args[0], str)
+                        and err.args[0] != child_name
+                        else ""
+                    )
                 ) from err
             bindings = field(s, "bindings", dict, sp, default={})
             for k, v in bindings.items():
@@ -141,10 +170,13 @@ def hfa_from_json(
             transitions.append(Constant(field(t, "to", str, tp)))
         elif kind == "tree":
             tree_data = field(t, "tree", dict, tp)
-            transitions.append(Tree(DecisionTree.from_dict(tree_data, where=f"{tp}.tree")))
+            transitions.append(
+                Tree(DecisionTree.from_dict(tree_data, where=f"{tp}.tree"))
+            )
         else:
             raise ValidationError(
-                f"{tp}.kind: unknown transition kind {kind!r}; known: ['constant', 'tree']"
+                f"{tp}.kind: unknown transition kind {kind!r}; "
+                "known: ['constant', 'tree']"
             )
 
     try:
@@ -166,5 +198,5 @@ def _locate(message: str, raw_states: list) -> str:
         pos = message.find(key)
         if pos >= 0:
             end = message.find("]", pos)
-            return f"{message[pos:end + 1]}: {message}"
+            return f"{message[pos : end + 1]}: {message}"
     return f"<root>: {message}"

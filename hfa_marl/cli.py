@@ -317,7 +317,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     every = args.frame_every or max(1, args.ticks // 60)
     t0 = time.perf_counter()
     rec = record_run(world, actor, args.ticks, seed=args.seed,
-                     frame_every=every if want_frames else 0, progress=not args.quiet)
+                     frame_every=every if want_frames else 0, progress=not args.quiet,
+                     track=False)
     wall = time.perf_counter() - t0
     total = world.food_ledger()["deposited"]
     _say(f"{args.behavior} on {args.agents} agents, {args.ticks} ticks, "
@@ -414,6 +415,9 @@ def cmd_train(args: argparse.Namespace) -> int:
                          else None, not args.quiet)
     try:
         if args.behavior in forage_family:
+            from hfa_marl.analysis.demo import _clear_logs
+
+            _clear_logs(out / "logs")  # a session would resume from an old log
             lib = demo.train_forage_hierarchy(args.seed, progress=progress,
                                               log_dir=out / "logs")
         else:
@@ -487,7 +491,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_demo)
 
     t = command("train", "train a behavior with the scripted demonstrators (or "
-                "interactively) and save it, with its children, into a library folder")
+                "interactively) and save it, with its children, into a library folder; "
+                "the demonstration logs go to DIR/logs (replaced on each run)")
     t.add_argument("behavior", help="go-to, harvest, deposit, forage, ...")
     t.add_argument("--out", required=True, metavar="DIR",
                    help="library folder to write")

@@ -24,7 +24,9 @@ class Demonstrator(ABC):
     """Chooses the demonstrated HFA's next state, or None to leave it as it is."""
 
     @abstractmethod
-    def choose(self, features: Mapping[str, float], current: str, done: bool) -> str | None:
+    def choose(
+        self, features: Mapping[str, float], current: str, done: bool
+    ) -> str | None:
         """``features``: every world column by name; ``current``: the state the agent
         is in; ``done``: the done flag its current child raised (False if atomic)."""
 
@@ -58,7 +60,9 @@ class ScriptedDemonstrator(Demonstrator):
     def want(self, features: Mapping[str, float], current: str, done: bool) -> str:
         """The state the demonstrator wants the agent in now."""
 
-    def choose(self, features: Mapping[str, float], current: str, done: bool) -> str | None:
+    def choose(
+        self, features: Mapping[str, float], current: str, done: bool
+    ) -> str | None:
         wish = self.want(features, current, done)
         if wish == current:
             return None
@@ -80,7 +84,9 @@ class KeyboardDemonstrator(Demonstrator):
     def press(self, state: str) -> None:
         self.pending.append(state)
 
-    def choose(self, features: Mapping[str, float], current: str, done: bool) -> str | None:
+    def choose(
+        self, features: Mapping[str, float], current: str, done: bool
+    ) -> str | None:
         return self.pending.popleft() if self.pending else None
 
     def reset(self) -> None:

@@ -16,7 +16,7 @@ from enum import Enum
 from hfa_marl.errors import ValidationError
 
 
-class FeatureKind(str, Enum):
+class FeatureKind(str, Enum):  # noqa: UP042 - str mixin: kinds compare to strings
     """How a learner may split on a feature."""
 
     CATEGORICAL = "categorical"  # finite unordered values; booleans are categorical
@@ -88,7 +88,7 @@ class Feature:
         return parse_feature(self.name)[1]
 
     def ground(self, binding: Mapping[str, str]) -> str:
-        """The world column this feature reads under ``binding`` (parameter -> ground)."""
+        """The world column this feature reads under ``binding`` (param -> ground)."""
         base, args = parse_feature(self.name)
         return format_feature(base, tuple(binding.get(a, a) for a in args))
 

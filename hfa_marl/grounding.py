@@ -56,7 +56,9 @@ def top_binding(hfa: HFA, bind: Mapping[str, str] | None) -> dict[str, str]:
     return bind
 
 
-def child_binding(parent: Mapping[str, str], bindings: Mapping[str, str]) -> dict[str, str]:
+def child_binding(
+    parent: Mapping[str, str], bindings: Mapping[str, str]
+) -> dict[str, str]:
     """A child's parameters in ground terms: parent parameters resolve through the
     parent's binding, anything else is already a ground target."""
     return {p: parent.get(t, t) for p, t in bindings.items()}

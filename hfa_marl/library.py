@@ -113,7 +113,7 @@ class Library(Mapping[str, HFA]):
 
 
 def dumps(behavior: HFA) -> str:
-    """The canonical file text of one behavior (stable, so regenerations diff cleanly)."""
+    """The canonical file text of a behavior (stable: regenerations diff cleanly)."""
     return json.dumps(behavior.to_json(), indent=1, sort_keys=False) + "\n"
 
 
@@ -168,8 +168,9 @@ def load_library(path: str | Path | None = None) -> Library:
         raise LibraryError(f"{folder}: no such library folder")
     if not folder.is_dir():
         raise LibraryError(f"{folder}: not a folder")
-    files = sorted(p for p in folder.iterdir() if p.suffix == SUFFIX and
-                   not p.name.startswith("."))
+    files = sorted(
+        p for p in folder.iterdir() if p.suffix == SUFFIX and not p.name.startswith(".")
+    )
     raw: dict[str, tuple[Path, dict]] = {}
     for p in files:
         data = _read_file(p)
@@ -208,10 +209,8 @@ def load_library(path: str | Path | None = None) -> Library:
         if name in built:
             return built[name]
         if name in visiting:
-            cycle = [*visiting[visiting.index(name):], name]
-            raise LibraryError(
-                f"{raw[name][0]}: recursion cycle: {' -> '.join(cycle)}"
-            )
+            cycle = [*visiting[visiting.index(name) :], name]
+            raise LibraryError(f"{raw[name][0]}: recursion cycle: {' -> '.join(cycle)}")
         visiting.append(name)
         for d in deps[name]:
             build(d)

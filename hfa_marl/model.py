@@ -46,6 +46,10 @@ class State:
     def __post_init__(self) -> None:
         object.__setattr__(self, "bindings", MappingProxyType(dict(self.bindings)))
 
+    def __reduce__(self) -> tuple:
+        # a read-only mapping does not pickle; rebuild from a plain dict
+        return (State, (self.name, self.behavior, dict(self.bindings)))
+
     @property
     def is_hfa(self) -> bool:
         return isinstance(self.behavior, HFA)
@@ -64,7 +68,9 @@ class State:
         )
 
     def __hash__(self) -> int:
-        return hash((self.name, self.behavior_name, tuple(sorted(self.bindings.items()))))
+        return hash(
+            (self.name, self.behavior_name, tuple(sorted(self.bindings.items())))
+        )
 
     def label(self) -> str:
         """``go-to(A=nearest-food)``: for display."""
@@ -211,7 +217,9 @@ class HFA:
             if not isinstance(s, State):
                 raise ValidationError(f"{where}: states[{i}] is not a State: {s!r}")
             if not is_valid_name(s.name):
-                raise ValidationError(f"{where}: states[{i}] name {s.name!r} is invalid")
+                raise ValidationError(
+                    f"{where}: states[{i}] name {s.name!r} is invalid"
+                )
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ValidationError(f"{where}: duplicate state names {dup}")
@@ -219,7 +227,8 @@ class HFA:
         if start.name != START or start.behavior != IDLE:
             raise ValidationError(
                 f"{where}: states[0] must be the start state "
-                f"(name 'start', behavior 'idle'), got {start.name!r}/{start.behavior_name!r}"
+                f"(name 'start', behavior 'idle'), "
+                f"got {start.name!r}/{start.behavior_name!r}"
             )
         for i, s in enumerate(self.states[1:], 1):
             if s.name == START or (s.behavior == IDLE and s.name == START):
@@ -271,7 +280,9 @@ class HFA:
                     )
             elif isinstance(s.behavior, str):
                 if not is_valid_name(s.behavior):
-                    raise ValidationError(f"{sw}: behavior {s.behavior!r} is not a name")
+                    raise ValidationError(
+                        f"{sw}: behavior {s.behavior!r} is not a name"
+                    )
                 if s.bindings:
                     raise ValidationError(
                         f"{sw}: atomic behavior {s.behavior!r} takes no bindings"
@@ -382,8 +393,10 @@ class HFA:
 
     def __repr__(self) -> str:
         params = f"({', '.join(self.parameters)})" if self.parameters else ""
-        return f"<HFA {self.name}{params}: {len(self.states)} states, " \
+        return (
+            f"<HFA {self.name}{params}: {len(self.states)} states, "
             f"features {[f.name for f in self.features]}>"
+        )
 
     # -- JSON ------------------------------------------------------------------------
 
@@ -473,7 +486,9 @@ def hand_written(
             t = Constant(t)
         elif not isinstance(t, Transition):
             if not callable(t):
-                raise ValidationError(f"transition of {s.name!r} is not callable: {t!r}")
+                raise ValidationError(
+                    f"transition of {s.name!r} is not callable: {t!r}"
+                )
             t = Function(t)
         trans.append(t)
     return HFA(

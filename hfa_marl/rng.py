@@ -21,14 +21,14 @@ _SCALE = 2.0**-53
 DRAWS_PER_TICK = 64
 
 
-def agent_keys(seed: int | None | np.random.Generator, n: int) -> np.ndarray:
+def agent_keys(seed: int | np.random.Generator | None, n: int) -> np.ndarray:
     """``n`` independent stream keys from a seed (or a Generator)."""
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     return rng.integers(0, 2**64, size=n, dtype=np.uint64, endpoint=False)
 
 
 def uniform(key: int, counter: int) -> float:
-    """The ``counter``-th uniform in [0, 1) of stream ``key`` (scalar reference path)."""
+    """The ``counter``-th uniform in [0, 1) of stream ``key`` (the scalar path)."""
     z = (int(key) + (int(counter) + 1) * _GOLDEN) & _MASK
     z = ((z ^ (z >> 30)) * _M1) & _MASK
     z = ((z ^ (z >> 27)) * _M2) & _MASK

@@ -61,8 +61,13 @@ class Node:
         self.actions = state_actions(hfa, actions)
         self.idle = self.actions[0]
         self.children: dict[int, Node] = {
-            i: Node(s.behavior, child_binding(binding, s.bindings), columns, actions,
-                    depth + 1)
+            i: Node(
+                s.behavior,
+                child_binding(binding, s.bindings),
+                columns,
+                actions,
+                depth + 1,
+            )
             for i, s in enumerate(hfa.states)
             if isinstance(s.behavior, HFA)
         }
@@ -74,7 +79,9 @@ class Node:
         self.state = 0
         self.done = False
 
-    def decide(self, row: Sequence[float], key: int, tick: int, stochastic: bool) -> None:
+    def decide(
+        self, row: Sequence[float], key: int, tick: int, stochastic: bool
+    ) -> None:
         """The transition half of a tick, children first: ``row`` is the world as the
         last action left it."""
         s = self.state
@@ -98,7 +105,11 @@ class Node:
         return self.actions[self.state]
 
     def next_state(
-        self, row: Sequence[float], child_done: bool, key: int, tick: int,
+        self,
+        row: Sequence[float],
+        child_done: bool,
+        key: int,
+        tick: int,
         stochastic: bool,
     ) -> int:
         t = self.hfa.transitions[self.state]
@@ -161,7 +172,9 @@ class Runner:
         self.columns, self.actions = schema_of(world)
         self.behavior = behavior
         self.stochastic = stochastic
-        self.root = Node(behavior, top_binding(behavior, bind), self.columns, self.actions)
+        self.root = Node(
+            behavior, top_binding(behavior, bind), self.columns, self.actions
+        )
         self.key = 0
         self.ticks = 0
 

@@ -20,7 +20,7 @@ import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -42,9 +42,12 @@ from hfa_marl.model import (
     Transition,
     Tree,
 )
-from hfa_marl.rng import agent_keys
+from hfa_marl.rng import DRAWS_PER_TICK, agent_keys, uniform
 from hfa_marl.runtime import Node
 from hfa_marl.tree import DecisionTree
+
+if TYPE_CHECKING:
+    from hfa_marl.feedback import TrainingReport
 
 LOG_VERSION = 1
 
@@ -67,6 +70,22 @@ class Example:
 
     def row(self) -> list[float]:
         return [*self.features, 1.0 if self.done else 0.0]
+
+
+@dataclass(frozen=True)
+class Correction:
+    """One correction: in ``state`` with ``features`` the HFA chose ``wrong``; the
+    trainer said ``right``. ``kind`` is "noise" (bad examples were found nearby and
+    removed) or "undersampling" (none nearby: the correction was just added)."""
+
+    state: str
+    features: tuple[float, ...]
+    done: bool
+    wrong: str
+    right: str
+    kind: str
+    removed: tuple[Example, ...]
+    added: tuple[Example, ...]
 
 
 class TrainingSession:
@@ -111,9 +130,18 @@ class TrainingSession:
         self._next_id = 0
         self.episode = -1
         self._episode_open = False
+        #: the learned HFA that runs while autonomous (None: demonstrating)
+        self.learned: HFA | None = None
+        #: the learned decision of this tick while autonomous (what a correction fixes)
+        self.upcoming: str | None = None
+        self.corrections: list[Correction] = []
+        self._undo: list[list[int]] = []
         self._log_path = Path(log) if log is not None else None
-        if self._log_path is not None and self._log_path.exists() \
-                and self._log_path.stat().st_size > 0:
+        if (
+            self._log_path is not None
+            and self._log_path.exists()
+            and self._log_path.stat().st_size > 0
+        ):
             self._replay_log()
         elif self._log_path is not None:
             self._append({"type": "session", **self._header()})
@@ -158,13 +186,24 @@ class TrainingSession:
             out.append(State(sname, b, spec.get("bindings", {})))
         out.append(State(DONE_BEHAVIOR, DONE_BEHAVIOR))
         # check bindings and recursion now, with a throwaway HFA
-        stay = [Constant(START) if s.behavior == DONE_BEHAVIOR else
-                Constant(out[1].name if s.name == START and len(out) > 2 else s.name)
-                for s in out]
+        stay = [
+            Constant(START)
+            if s.behavior == DONE_BEHAVIOR
+            else Constant(out[1].name if s.name == START and len(out) > 2 else s.name)
+            for s in out
+        ]
         if len(out) == 2:  # only start and done: nothing to demonstrate
             raise ValidationError(f"session {self.name!r}: no states to demonstrate")
         HFA(self.name, tuple(out), (), tuple(stay), self.parameters)
         return tuple(out)
+
+    def use_library(self, library: Mapping[str, HFA]) -> None:
+        """Resolve the library states against ``library`` (for example after a child
+        behavior was retrained); the examples stay as they are."""
+        if self._episode_open:
+            raise HFAError(f"session {self.name!r}: end the episode first")
+        self.library = library
+        self.states = self._build_states()
 
     def _known_features(self) -> tuple[Feature, ...] | None:
         if all(k is not None for _, k in self._feature_specs):
@@ -211,8 +250,9 @@ class TrainingSession:
             )
         self.binding = bind
         if self.features is None:
-            kinds = dict(zip(self.columns, getattr(world, "column_kinds", ()),
-                             strict=False))
+            kinds = dict(
+                zip(self.columns, getattr(world, "column_kinds", ()), strict=False)
+            )
             feats = []
             for n, k in self._feature_specs:
                 if k is None:
@@ -220,30 +260,46 @@ class TrainingSession:
                     if col not in kinds:
                         raise GroundingError(
                             f"session {self.name!r}: feature {n!r} grounds to {col!r}, "
-                            f"which the world does not have; columns: {list(self.columns)}"
+                            "which the world does not have; "
+                            f"columns: {list(self.columns)}"
                         )
                     k = kinds[col]
                 feats.append(Feature(n, k))
             self.features = tuple(feats)
-        self._cols = feature_columns(_FeatureHolder(self.name, self.features), bind,
-                                     self.columns)
+        self._cols = feature_columns(
+            _FeatureHolder(self.name, self.features), bind, self.columns
+        )
         self._children: dict[int, Node] = {
-            i: Node(s.behavior, child_binding(bind, s.bindings), self.columns,
-                    self.actions, depth=1)
-            for i, s in enumerate(self.states) if isinstance(s.behavior, HFA)
+            i: Node(
+                s.behavior,
+                child_binding(bind, s.bindings),
+                self.columns,
+                self.actions,
+                depth=1,
+            )
+            for i, s in enumerate(self.states)
+            if isinstance(s.behavior, HFA)
         }
-        self._action_of = state_actions(_StatesHolder(self.name, self.states),
-                                        self.actions)
+        self._action_of = state_actions(
+            _StatesHolder(self.name, self.states), self.actions
+        )
         self.agent = agent
         self.episode += 1
         self._episode_open = True
         self.state = 0
         self.done = False
         self.tick = 0
-        self._key = int(agent_keys(
-            None if self.seed is None else [self.seed, self.episode], 1)[0])
-        self._append({"type": "episode", "episode": self.episode, "bind": bind,
-                      "features": [f.to_json() for f in self.features]})
+        self._key = int(
+            agent_keys(None if self.seed is None else [self.seed, self.episode], 1)[0]
+        )
+        self._append(
+            {
+                "type": "episode",
+                "episode": self.episode,
+                "bind": bind,
+                "features": [f.to_json() for f in self.features],
+            }
+        )
 
     @property
     def current(self) -> str:
@@ -278,19 +334,29 @@ class TrainingSession:
             if child is not None:
                 child.decide(obs_row, self._key, self.tick, True)
             done = bool(child.done) if child is not None else False
+            f = self.selected(obs_row)
+            self.upcoming = None
+            if self.learned is not None and self.states[s].behavior != DONE_BEHAVIOR:
+                self.upcoming = self._learned_next(s, f, done)
             if callable(choice):
                 choice = choice(done)
             if self.states[s].behavior == DONE_BEHAVIOR:
                 nxt = 0  # done always goes to start, whatever was pressed
+            elif self.upcoming is not None:  # autonomous: a press is a correction
+                if choice is not None and choice != self.upcoming:
+                    nxt = self._state_of(choice)
+                    self.correct(s, f, done, self.upcoming, choice)
+                else:
+                    nxt = self._state_of(self.upcoming) if self.upcoming != START else s
             elif choice is None:
                 nxt = s
             else:
                 nxt = self._state_of(choice)
             if nxt != s:
-                f = self.selected(obs_row)
-                self._record(s, f, done, nxt, default=False)
-                if self.states[nxt].behavior != DONE_BEHAVIOR and nxt != 0:
-                    self._record(nxt, f, False, nxt, default=True)
+                if self.upcoming is None:
+                    self._record(s, f, done, nxt, default=False)
+                    if self.states[nxt].behavior != DONE_BEHAVIOR and nxt != 0:
+                        self._record(nxt, f, False, nxt, default=True)
                 if nxt in self._children:
                     self._children[nxt].reset()
             self.state = nxt
@@ -314,13 +380,29 @@ class TrainingSession:
             )
         return names.index(choice)
 
-    def _record(self, s: int, f: tuple[float, ...], done: bool, nxt: int,
-                default: bool, correction: bool = False) -> Example:
+    def _record(
+        self,
+        s: int,
+        f: tuple[float, ...],
+        done: bool,
+        nxt: int,
+        default: bool,
+        correction: bool = False,
+    ) -> Example:
         if self.states[s].behavior == DONE_BEHAVIOR:
             # done -> start is fixed by the model; nothing to learn
             return None  # type: ignore[return-value]
-        ex = Example(self._next_id, self.states[s].name, f, done,
-                     self.states[nxt].name, self.episode, self.tick, default, correction)
+        ex = Example(
+            self._next_id,
+            self.states[s].name,
+            f,
+            done,
+            self.states[nxt].name,
+            self.episode,
+            self.tick,
+            default,
+            correction,
+        )
         self._next_id += 1
         self._examples.append(ex)
         self._append({"type": "example", **_example_json(ex)})
@@ -346,7 +428,198 @@ class TrainingSession:
             self._examples.append(ex)
             self._append({"type": "example", **_example_json(ex)})
 
+    # -- autonomy, correction and unlearning ------------------------------------------
+
+    def autonomous(self, hfa: HFA | None = None) -> HFA:
+        """Train (or take ``hfa``) and let it run: from now on ``act`` follows the
+        learned transitions, and a choice that differs from the learned decision is a
+        correction (see :meth:`correct`). ``demonstrate()`` switches back."""
+        self.learned = hfa if hfa is not None else self.train()
+        return self.learned
+
+    def demonstrate(self) -> None:
+        self.learned = None
+        self.upcoming = None
+
+    def _learned_next(self, s: int, f: tuple[float, ...], done: bool) -> str:
+        hfa = self.learned
+        assert hfa is not None
+        name = self.states[s].name
+        if name not in hfa.state_names:
+            return name  # a state the learned HFA dropped: it never left it
+        t = hfa.transitions[hfa.state_index(name)]
+        if isinstance(t, Constant):
+            return t.to
+        if isinstance(t, Tree):
+            leaf = t.tree.apply_one([*f, 1.0 if done else 0.0])
+            u = uniform(self._key, self.tick * DRAWS_PER_TICK)
+            return str(t.tree.classes_[t.tree.draw(leaf, u)])
+        raise HFAError(f"session {self.name!r}: cannot run transition {t!r}")
+
+    def correct(
+        self,
+        state: int | str,
+        features: Sequence[float],
+        done: bool,
+        wrong: str,
+        right: str,
+        *,
+        unlearn: bool | None = None,
+    ) -> Correction:
+        """The trainer overrides a learned decision: in ``state`` with ``features``
+        the HFA chose ``wrong``, the trainer says ``right``.
+
+        The correction is recorded as an example of that state (and the default of
+        ``right``). With unlearning (``self.unlearn``, on by default) the examples that
+        produced the wrong decision are looked for: those of the same state, in the
+        same leaf of its tree, labelled ``wrong``, within ``self.radius`` of the
+        corrected features (per feature, as a share of the spread of that state's
+        examples; categorical features and done must match). If there are some, the
+        mistake was noise and they are removed, with the examples recorded at the
+        same key press (a press makes a pair); if there are none, the tree
+        generalized from too few examples and the correction alone is added. Removal
+        is listed in the result and undone by :meth:`undo`.
+        """
+        s = state if isinstance(state, int) else self.state_names.index(state)
+        f = tuple(float(v) for v in features)
+        nxt = self._state_of(right)
+        added = [self._record(s, f, done, nxt, default=False, correction=True)]
+        if self.states[nxt].behavior != DONE_BEHAVIOR:
+            added.append(
+                self._record(nxt, f, False, nxt, default=True, correction=True)
+            )
+        added = [a for a in added if a is not None]
+        removed: list[Example] = []
+        do_unlearn = self.unlearn if unlearn is None else unlearn
+        if do_unlearn:
+            culprits = self.culprits(self.states[s].name, f, done, wrong)
+            removed = self._with_partners(culprits)
+            if removed:
+                self._remove([e.id for e in removed])
+        kind = "noise" if removed else "undersampling"
+        c = Correction(
+            self.states[s].name,
+            f,
+            done,
+            wrong,
+            right,
+            kind,
+            tuple(removed),
+            tuple(added),
+        )
+        self.corrections.append(c)
+        if self.learned is not None:
+            self.learned = self.train()
+        return c
+
+    #: neighbourhood of a correction, as a share of each feature's spread
+    radius: float = 0.1
+    #: whether corrections unlearn (remove the examples behind the mistake)
+    unlearn: bool = True
+
+    def culprits(
+        self, state: str, f: Sequence[float], done: bool, wrong: str
+    ) -> list[Example]:
+        """The examples behind a wrong decision (see :meth:`correct`)."""
+        exs = [e for e in self.examples if e.state == state]
+        bad = [e for e in exs if e.next == wrong and not e.correction]
+        if not bad or self.features is None:
+            return []
+        tree = self._state_tree(state, exs)
+        row = [*f, 1.0 if done else 0.0]
+        if tree is not None:
+            leaf = tree.apply_one(row)
+            bad = [e for e in bad if tree.apply_one(e.row()) == leaf]
+        x = np.array([e.row() for e in exs], dtype=np.float64)
+        spread = np.ptp(x, axis=0) if len(x) else np.zeros(len(row))
+        kinds = [k.kind.value for k in self.features] + ["categorical"]
+        out = []
+        for e in bad:
+            near = True
+            for j, (a, b) in enumerate(zip(e.row(), row, strict=True)):
+                if kinds[j] == "categorical":
+                    near = a == b
+                elif kinds[j] == "toroidal":
+                    d = abs((a - b + np.pi) % (2 * np.pi) - np.pi)
+                    near = d <= self.radius * np.pi
+                else:
+                    near = abs(a - b) <= self.radius * max(spread[j], 1e-9)
+                if not near:
+                    break
+            if near:
+                out.append(e)
+        return out
+
+    def _state_tree(self, state: str, exs: list[Example]) -> DecisionTree | None:
+        if len({e.next for e in exs}) < 2:
+            return None
+        return self._fit([e.row() for e in exs], [e.next for e in exs])
+
+    def _with_partners(self, examples: list[Example]) -> list[Example]:
+        """A key press records a pair (the transition and its default): a bad press
+        is removed whole."""
+        if not examples:
+            return []
+        keys = {(e.episode, e.tick) for e in examples}
+        out = {e.id: e for e in examples}
+        for e in self.examples:
+            if (e.episode, e.tick) in keys and not e.correction:
+                out[e.id] = e
+        return sorted(out.values(), key=lambda e: e.id)
+
+    def _remove(self, ids: list[int]) -> None:
+        self._removed.update(ids)
+        self._undo.append(ids)
+        self._append({"type": "remove", "ids": ids})
+
+    def remove(self, ids: Iterable[int]) -> None:
+        """Remove examples by id (undoable)."""
+        ids = [int(i) for i in ids]
+        known = {e.id for e in self._examples}
+        unknown = [i for i in ids if i not in known]
+        if unknown:
+            raise ValidationError(
+                f"session {self.name!r}: no examples with ids {unknown}"
+            )
+        self._remove(ids)
+
+    def undo(self) -> list[int]:
+        """Put back the examples of the last removal; returns their ids."""
+        if not self._undo:
+            return []
+        ids = self._undo.pop()
+        self._removed.difference_update(ids)
+        self._append({"type": "restore", "ids": ids})
+        if self.learned is not None:
+            self.learned = self.train()
+        return ids
+
+    @property
+    def removed(self) -> list[Example]:
+        return [e for e in self._examples if e.id in self._removed]
+
+    def report(self) -> TrainingReport:
+        """What a trainer needs to see: examples per state, how well each state's
+        tree fits them, what was never demonstrated, features that never varied,
+        and leaves decided by one or two examples."""
+        from hfa_marl.feedback import build_report
+
+        return build_report(self)
+
     # -- training ---------------------------------------------------------------------
+
+    def _fit(
+        self, rows: Sequence[Sequence[float]], labels: Sequence[str]
+    ) -> DecisionTree:
+        assert self.features is not None
+        kinds = [f.kind.value for f in self.features] + [FeatureKind.CATEGORICAL.value]
+        return DecisionTree(
+            kinds=kinds,
+            stochastic=True,
+            min_leaf=self.min_leaf,
+            confidence=self.confidence,
+            prune=self.prune,
+        ).fit(np.array(rows, dtype=np.float64), np.array(labels, dtype=str))
 
     def train(self) -> HFA:
         """One tree per state from its examples; states never reached are dropped; the
@@ -362,7 +635,6 @@ class TrainingSession:
         by_state: dict[str, list[Example]] = {}
         for e in examples:
             by_state.setdefault(e.state, []).append(e)
-        kinds = [f.kind.value for f in self.features] + [FeatureKind.CATEGORICAL.value]
         transitions: list[Transition] = []
         for s in kept:
             if s.behavior == DONE_BEHAVIOR:
@@ -372,16 +644,11 @@ class TrainingSession:
             if not exs:
                 transitions.append(Constant(s.name))  # never left it: stay put
                 continue
-            x = np.array([e.row() for e in exs], dtype=np.float64)
-            y = np.array([e.next for e in exs], dtype=object)
-            if len(set(y)) == 1:
-                transitions.append(Constant(str(y[0])))
+            labels = [e.next for e in exs]
+            if len(set(labels)) == 1:
+                transitions.append(Constant(labels[0]))
                 continue
-            tree = DecisionTree(
-                kinds=kinds, stochastic=True, min_leaf=self.min_leaf,
-                confidence=self.confidence, prune=self.prune,
-            ).fit(x, y.astype(str))
-            transitions.append(Tree(tree))
+            transitions.append(Tree(self._fit([e.row() for e in exs], labels)))
         return HFA(
             name=self.name,
             states=tuple(kept),
@@ -426,14 +693,18 @@ class TrainingSession:
                 if kind == "episode":
                     self.episode = int(r["episode"])
                     if self.features is None:
-                        self.features = tuple(Feature(f["name"], f["kind"])
-                                              for f in r["features"])
+                        self.features = tuple(
+                            Feature(f["name"], f["kind"]) for f in r["features"]
+                        )
                 elif kind == "example":
                     ex = Example(
-                        id=int(r["id"]), state=str(r["state"]),
+                        id=int(r["id"]),
+                        state=str(r["state"]),
                         features=tuple(float(v) for v in r["features"]),
-                        done=bool(r["done"]), next=str(r["next"]),
-                        episode=int(r["episode"]), tick=int(r["tick"]),
+                        done=bool(r["done"]),
+                        next=str(r["next"]),
+                        episode=int(r["episode"]),
+                        tick=int(r["tick"]),
                         default=bool(r.get("default", False)),
                         correction=bool(r.get("correction", False)),
                     )
@@ -448,11 +719,14 @@ class TrainingSession:
                 else:
                     raise ValidationError(f"unknown record type {kind!r}")
             except (KeyError, TypeError, ValueError) as err:
-                raise ValidationError(f"{path}: line {lineno}: bad record: {err}") from err
+                raise ValidationError(
+                    f"{path}: line {lineno}: bad record: {err}"
+                ) from err
 
     @classmethod
-    def resume(cls, log: str | Path, library: Mapping[str, HFA] | None = None,
-               **kwargs: Any) -> TrainingSession:
+    def resume(
+        cls, log: str | Path, library: Mapping[str, HFA] | None = None, **kwargs: Any
+    ) -> TrainingSession:
         """Rebuild a session from its log alone."""
         header = read_log(Path(log))[0]
         return cls(
@@ -480,13 +754,17 @@ def read_log(path: Path) -> list[dict]:
             fh.truncate(cut)
         data = data[:cut]
     records = []
-    for lineno, line in enumerate(data.decode("utf-8", errors="strict").splitlines(), 1):
+    for lineno, line in enumerate(
+        data.decode("utf-8", errors="strict").splitlines(), 1
+    ):
         if not line.strip():
             continue
         try:
             rec = json.loads(line)
         except json.JSONDecodeError as err:
-            raise ValidationError(f"{path}: line {lineno}: invalid JSON: {err.msg}") from err
+            raise ValidationError(
+                f"{path}: line {lineno}: invalid JSON: {err.msg}"
+            ) from err
         if not isinstance(rec, dict):
             raise ValidationError(f"{path}: line {lineno}: expected an object")
         records.append(rec)
@@ -494,7 +772,8 @@ def read_log(path: Path) -> list[dict]:
         raise ValidationError(f"{path}: line 1: not a demonstration log (no header)")
     if records[0].get("version") != LOG_VERSION:
         raise ValidationError(
-            f"{path}: line 1: version: unknown log version {records[0].get('version')!r}"
+            f"{path}: line 1: version: unknown log version "
+            f"{records[0].get('version')!r}"
         )
     return records
 
@@ -516,8 +795,11 @@ def _spec(s: str | tuple | State | Mapping) -> dict:
     if isinstance(s, tuple) and len(s) == 2 and isinstance(s[1], Mapping):
         return {"behavior": str(s[0]), "bindings": dict(s[1])}
     if isinstance(s, Mapping) and "behavior" in s:
-        return {k: (dict(v) if k == "bindings" else v) for k, v in s.items()
-                if k in ("name", "behavior", "bindings")}
+        return {
+            k: (dict(v) if k == "bindings" else v)
+            for k, v in s.items()
+            if k in ("name", "behavior", "bindings")
+        }
     raise ValidationError(
         f"state {s!r}: expected a behavior name, (name, bindings), a State or "
         "{'name':..., 'behavior':..., 'bindings':...}"

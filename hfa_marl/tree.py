@@ -16,6 +16,22 @@ flat arrays of interval tests ``lo <= x < hi`` (the compiled form), walked in ba
 by :meth:`~DecisionTree.apply` and one row at a time by
 :meth:`~DecisionTree.apply_one`. Leaves keep class counts; :meth:`~DecisionTree.draw`
 turns a leaf and a uniform number into a class in proportion to them.
+
+Choices beyond J48 (the C4.5 rules are in ``/work/shared/notes/c45.md``):
+
+- Arcs: cuts are tried only in gaps between different classes; T in the MDL
+  correction counts every pair of cuts leaving MinSplit cases a side. Gain ties go
+  to the widest pair of gaps, then to a canonical reading of the circle, so only
+  data that is itself rotation-symmetric can make the choice depend on position.
+  A cut is placed by C4.5's rule (largest training angle up to the gap's midpoint).
+  The arc's first branch is its side with fewer cases.
+- Subtree raising is J48's; the largest branch is re-scored on the node's cases by
+  routing only the other branches' cases through it. Cases reaching a categorical
+  node with a value it has not seen get a branch of their own there (J48's empty
+  branch), and a leaf left with no cases answers with its nearest non-empty
+  ancestor's counts.
+- ``prune=False`` skips collapsing as well as pruning.
+- ``random_state`` may be a Generator; the file form then stores null.
 """
 
 from __future__ import annotations
@@ -99,7 +115,7 @@ class DecisionTree:
     def __repr__(self) -> str:
         defaults = DecisionTree().get_params()
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items()
-                         if v is not defaults[k] and v != defaults[k])
+                         if repr(v) != repr(defaults[k]))
         return f"DecisionTree({args})"
 
     # -- fitting ------------------------------------------------------------------
@@ -160,7 +176,11 @@ class DecisionTree:
             raise ValidationError(
                 f"constant: n_features must be an int >= 0; got {n_features!r}"
             )
-        values = np.unique(np.asarray(list(classes))).tolist()
+        try:
+            values = np.unique(np.asarray(list(classes))).tolist()
+        except TypeError as err:
+            raise ValidationError(
+                f"constant: classes cannot be sorted: {err}") from None
         if label not in values:
             raise ValidationError(
                 f"constant: label {label!r} is not one of the classes {values}"
@@ -221,13 +241,19 @@ class DecisionTree:
         self._cdf_rows = cdf.tolist()
         self._K = len(classes)
         depth, level = 0, [0]
-        while True:
+        leaf_depth = np.zeros(len(counts), dtype=np.int64)
+        while level:
+            leaf_depth[[self.node_leaf_[i] for i in level if feat[i] < 0]] = depth
             level = [c for i in level if feat[i] >= 0
                      for c in (self.node_inside_[i], self.node_outside_[i])]
-            if not level:
-                break
-            depth += 1
+            depth += 1 if level else 0
         self._depth = depth
+        # drop finished rows from the batched walk once most training cases would
+        # have reached their leaves, if enough levels remain to pay for it
+        weight = counts.sum(axis=1)
+        done = np.cumsum(np.bincount(leaf_depth, weights=weight, minlength=depth + 1))
+        half = int(np.searchsorted(done, 0.5 * done[-1]))
+        self._compact = half if 1 <= half <= depth - 4 else -1
 
     # -- shape --------------------------------------------------------------------
 
@@ -278,22 +304,31 @@ class DecisionTree:
         return np.ascontiguousarray(X)
 
     def apply(self, X: Any) -> np.ndarray:
-        """Leaf id (int64) of each row: a level-by-level numpy walk, in chunks."""
+        """Leaf id (int64) of each row.
+
+        A level-by-level numpy walk over chunks of 16k rows (so they stay in
+        cache), which drops the rows already at a leaf once about half of them are;
+        for a handful of rows, :meth:`apply_one` on each is cheaper.
+        """
         X = self._prepare(X)
         n = len(X)
+        if n < 3 * self._depth + 8:  # few rows: one Python walk each is cheaper
+            return np.array([self.apply_one(r) for r in X.tolist()], dtype=np.int64)
         out = np.empty(n, dtype=np.int64)
         for s in range(0, n, _CHUNK):
             out[s : s + _CHUNK] = self._walk(X[s : s + _CHUNK])
         return out
 
     def _walk(self, X: np.ndarray) -> np.ndarray:
-        # fresh arrays each level measured faster than out= buffers here
+        # node is 2 * node index (+1 once the test sends the row outside): one
+        # gather finds the child; fresh arrays measured faster than out= buffers
         nc, d = X.shape
         node = np.zeros(nc, dtype=np.int64)
         flat = X.reshape(-1)
         base = np.arange(nc, dtype=np.int64) * d
         wf, wlo, whi, kids = self._wf, self._wlo, self._whi, self._wkids
-        for _ in range(self._depth):
+        out = pos = None
+        for level in range(1, self._depth + 1):
             idx = wf.take(node)
             idx += base
             x = flat.take(idx)
@@ -302,7 +337,14 @@ class DecisionTree:
                 outside |= x < wlo.take(node)
             node += outside
             node = kids.take(node)
-        return self._wleaf.take(node)
+            if level == self._compact:  # keep walking only the unfinished rows
+                out = self._wleaf.take(node)
+                pos = np.flatnonzero(out < 0)
+                node, base = node[pos], base[pos]
+        if out is None:
+            return self._wleaf.take(node)
+        out[pos] = self._wleaf.take(node)
+        return out
 
     def apply_one(self, row: Sequence[float] | np.ndarray) -> int:
         """Leaf id of one row: a plain-Python walk, for one agent at a time.
@@ -509,7 +551,7 @@ def _keys(d: Any, path: str, allowed: set[str]) -> dict:
 def _bound(v: Any, path: str, default: float) -> float:
     if v is None:
         return default
-    if v in ("inf", "-inf") and isinstance(v, str):
+    if isinstance(v, str) and v in ("inf", "-inf"):
         return math.inf if v == "inf" else -math.inf
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise ValidationError(

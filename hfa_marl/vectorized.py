@@ -6,7 +6,8 @@ transition functions (trees as the learner's flat arrays). Runtime state is two 
 per node, over all agents: the current state and the done flag. A tick walks the
 hierarchy twice (the transitions of the previous tick, children first, then the
 behaviors); at each node the agents are grouped by current state, and each group is
-handled by one numpy operation, never one Python call per agent. The semantics are exactly those of :mod:`hfa_marl.runtime`, and so are the
+handled by one numpy operation, never one Python call per agent. The semantics are
+exactly those of :mod:`hfa_marl.runtime`, and so are the
 random draws (:mod:`hfa_marl.rng`), so both give the same actions tick for tick.
 """
 
@@ -63,7 +64,9 @@ class CompiledNode:
 
 
 def compile_hierarchy(
-    behavior: HFA, columns: Sequence[str], actions: Sequence[str],
+    behavior: HFA,
+    columns: Sequence[str],
+    actions: Sequence[str],
     bind: Mapping[str, str] | None,
 ) -> list[CompiledNode]:
     """Every distinct node of the hierarchy, root first."""
@@ -78,9 +81,14 @@ def compile_hierarchy(
             return cache[key]
         acts = state_actions(hfa, actions)
         node = CompiledNode(
-            id=len(nodes), hfa=hfa, binding=binding, depth=depth,
+            id=len(nodes),
+            hfa=hfa,
+            binding=binding,
+            depth=depth,
             cols=np.asarray(feature_columns(hfa, binding, columns), dtype=np.intp),
-            kind=[], action=[], child=[],
+            kind=[],
+            action=[],
+            child=[],
         )
         cache[key] = node
         nodes.append(node)
@@ -94,7 +102,11 @@ def compile_hierarchy(
                 )
             else:
                 node.kind.append(
-                    _IDLE if i == 0 else _DONE if s.behavior == DONE_BEHAVIOR else _ATOMIC
+                    _IDLE
+                    if i == 0
+                    else _DONE
+                    if s.behavior == DONE_BEHAVIOR
+                    else _ATOMIC
                 )
                 node.action.append(acts[i])
                 node.child.append(None)
@@ -201,8 +213,9 @@ class VectorRuntime:
             if t[0] == "tree":
                 nxt[pos] = self._tree_next(node, t, who, child_done, obs)
             elif t[0] == "fn":
-                flags = np.zeros(len(who), dtype=bool) if child_done is None \
-                    else child_done
+                flags = (
+                    np.zeros(len(who), dtype=bool) if child_done is None else child_done
+                )
                 nxt[pos] = self._function(node, k, t[1], obs[who][:, node.cols], flags)
         # entering a different HFA state resets that child, in bulk
         if node.has_children:
@@ -217,8 +230,12 @@ class VectorRuntime:
         state[idx] = nxt
 
     def _tree_next(
-        self, node: CompiledNode, t: tuple, who: np.ndarray,
-        child_done: np.ndarray | None, obs: np.ndarray,
+        self,
+        node: CompiledNode,
+        t: tuple,
+        who: np.ndarray,
+        child_done: np.ndarray | None,
+        obs: np.ndarray,
     ) -> np.ndarray:
         _, tree, cls_state, pure = t
         x = np.empty((len(who), len(node.cols) + 1), dtype=np.float64)
@@ -232,12 +249,17 @@ class VectorRuntime:
             mixed = np.flatnonzero(~pure.take(leaves))
             if len(mixed):
                 w = who[mixed]
-                counter = self.ticks[w] * np.uint64(DRAWS_PER_TICK) + \
-                    np.uint64(node.depth)
-                cls[mixed] = tree.draw_many(leaves[mixed], uniforms(self.keys[w], counter))
+                counter = self.ticks[w] * np.uint64(DRAWS_PER_TICK) + np.uint64(
+                    node.depth
+                )
+                cls[mixed] = tree.draw_many(
+                    leaves[mixed], uniforms(self.keys[w], counter)
+                )
         return cls_state.take(cls)
 
-    def _perform(self, node: CompiledNode, idx: np.ndarray, actions: np.ndarray) -> None:
+    def _perform(
+        self, node: CompiledNode, idx: np.ndarray, actions: np.ndarray
+    ) -> None:
         """The behavior half: atomic actions, done flags; children perform theirs."""
         st = self.state[node.id][idx]
         actions[idx] = node.action_table.take(st)
@@ -252,7 +274,12 @@ class VectorRuntime:
                     self._perform(child, idx[pos], actions)
 
     def _function(
-        self, node: CompiledNode, k: int, fn: Function, x: np.ndarray, child_done: np.ndarray
+        self,
+        node: CompiledNode,
+        k: int,
+        fn: Function,
+        x: np.ndarray,
+        child_done: np.ndarray,
     ) -> np.ndarray:
         names = node.hfa.state_names
         fnames = [f.name for f in node.hfa.features]

@@ -14,10 +14,22 @@ matplotlib.use("Agg")
 class TableWorld:
     """The least a world must offer an HFA: named columns and atomic actions."""
 
-    columns = ("x", "distance-to(station)", "angle-to(station)", "distance-to(food)",
-               "angle-to(food)", "flag")
-    column_kinds = ("continuous", "continuous", "toroidal", "continuous", "toroidal",
-                    "categorical")
+    columns = (
+        "x",
+        "distance-to(station)",
+        "angle-to(station)",
+        "distance-to(food)",
+        "angle-to(food)",
+        "flag",
+    )
+    column_kinds = (
+        "continuous",
+        "continuous",
+        "toroidal",
+        "continuous",
+        "toroidal",
+        "categorical",
+    )
     actions = ("forward", "rotate-left", "rotate-right", "idle")
 
 

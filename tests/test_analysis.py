@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from hfa_marl import Function, GroundingError, HFAError, hand_written, load_library
 from hfa_marl.analysis import (
     RecordsError,
     evaluate,
@@ -19,8 +21,6 @@ from hfa_marl.analysis import (
     summarize,
 )
 from hfa_marl.analysis.evaluate import episodes, run_episode
-
-from hfa_marl import Function, GroundingError, HFAError, hand_written, load_library
 
 TINY = {"n_agents": (2, 4), "seeds": 2, "ticks": 40, "progress": False}
 

@@ -14,6 +14,14 @@ import warnings
 import numpy as np
 import pytest
 from gymnasium.spaces import Box, Discrete
+from pettingzoo.test import (
+    api_test,
+    max_cycles_test,
+    parallel_api_test,
+    parallel_seed_test,
+    render_test,
+)
+
 from hfa_marl.envs import (
     ACTIONS,
     ForagingConfig,
@@ -24,14 +32,6 @@ from hfa_marl.envs import (
     foraging_v0,
 )
 from hfa_marl.envs.world import PI32, RAYS
-from pettingzoo.test import (
-    api_test,
-    max_cycles_test,
-    parallel_api_test,
-    parallel_seed_test,
-    render_test,
-)
-
 from hfa_marl.features import KINDS, parse_feature
 
 FWD, LEFT, RIGHT, LOAD, UNLOAD, IDLE = range(6)

@@ -7,10 +7,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hfa_marl.envs import ForagingWorld, HandCodedForager, RandomPolicy
-from hfa_marl.envs.world import RAYS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+from hfa_marl.envs import ForagingWorld, HandCodedForager, RandomPolicy
+from hfa_marl.envs.world import RAYS
 
 SETTINGS = settings(
     max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow]

@@ -26,21 +26,34 @@ def noisy_go_to(seed: int = 0) -> HFA:
     deterministic runs differ."""
     rng = np.random.default_rng(seed)
     n = 300
-    x = np.column_stack([rng.uniform(0, 30, n), rng.uniform(-np.pi, np.pi, n),
-                         rng.integers(0, 2, n)])
-    y = np.where(x[:, 0] < 3, "done",
-                 np.where(np.abs(x[:, 1]) < 0.4, "forward",
-                          np.where(x[:, 1] > 0, "left", "right"))).astype(object)
+    x = np.column_stack(
+        [rng.uniform(0, 30, n), rng.uniform(-np.pi, np.pi, n), rng.integers(0, 2, n)]
+    )
+    y = np.where(
+        x[:, 0] < 3,
+        "done",
+        np.where(
+            np.abs(x[:, 1]) < 0.4, "forward", np.where(x[:, 1] > 0, "left", "right")
+        ),
+    ).astype(object)
     flip = rng.random(n) < 0.2
     y[flip] = rng.choice(["forward", "left", "right"], flip.sum())
     tree = DecisionTree(kinds=KINDS, min_leaf=2).fit(x, y.astype(str))
     return hand_written(
         "go-to",
-        [("forward", "forward"), ("left", "rotate-left"), ("right", "rotate-right"),
-         ("done", "done")],
+        [
+            ("forward", "forward"),
+            ("left", "rotate-left"),
+            ("right", "rotate-right"),
+            ("done", "done"),
+        ],
         [("distance-to(A)", "continuous"), ("angle-to(A)", "toroidal")],
-        {"start": Tree(tree), "forward": Tree(tree), "left": Tree(tree),
-         "right": Tree(tree)},
+        {
+            "start": Tree(tree),
+            "forward": Tree(tree),
+            "left": Tree(tree),
+            "right": Tree(tree),
+        },
         parameters=["A"],
     )
 
@@ -50,9 +63,11 @@ def shuttle(g: HFA) -> HFA:
     different bindings, switching on the child's done flag."""
     x = np.array([[0.0, 0.0], [0.0, 1.0]] * 3)
     tree_a = DecisionTree(kinds=["continuous", "categorical"]).fit(
-        x, np.array(["to-station", "to-food"] * 3))
+        x, np.array(["to-station", "to-food"] * 3)
+    )
     tree_b = DecisionTree(kinds=["continuous", "categorical"]).fit(
-        x, np.array(["to-food", "to-station"] * 3))
+        x, np.array(["to-food", "to-station"] * 3)
+    )
     return hand_written(
         "shuttle",
         [State("to-station", g, {"A": "station"}), State("to-food", g, {"A": "food"})],
@@ -121,8 +136,9 @@ def test_stochastic_frequencies_match_leaf_proportions(world):
         for _ in range(3):
             r.step(obs[0])
         ref_states.append(r.root.children[1].state)
-    np.testing.assert_allclose(np.bincount(ref_states, minlength=5) / 1500, expect,
-                               atol=0.04)
+    np.testing.assert_allclose(
+        np.bincount(ref_states, minlength=5) / 1500, expect, atol=0.04
+    )
 
 
 def test_deterministic_ignores_keys(world):
@@ -140,8 +156,11 @@ def test_compiles_each_distinct_node_once(world):
     h = shuttle(noisy_go_to())
     vec = VectorRuntime(h, world)
     names = [(n.hfa.name, tuple(sorted(n.binding.items()))) for n in vec.nodes]
-    assert names == [("shuttle", ()), ("go-to", (("A", "station"),)),
-                     ("go-to", (("A", "food"),))]
+    assert names == [
+        ("shuttle", ()),
+        ("go-to", (("A", "station"),)),
+        ("go-to", (("A", "food"),)),
+    ]
 
 
 def test_step_checks_shapes(world):

@@ -24,18 +24,32 @@ from hfa_marl.library import dumps
 
 def goto() -> HFA:
     rng = np.random.default_rng(0)
-    x = np.column_stack([rng.uniform(0, 10, 60), rng.uniform(-np.pi, np.pi, 60),
-                         np.zeros(60)])
-    y = np.where(x[:, 0] < 2, "done", np.where(np.abs(x[:, 1]) < 0.3, "forward",
-                                               np.where(x[:, 1] > 0, "left", "right")))
+    x = np.column_stack(
+        [rng.uniform(0, 10, 60), rng.uniform(-np.pi, np.pi, 60), np.zeros(60)]
+    )
+    y = np.where(
+        x[:, 0] < 2,
+        "done",
+        np.where(
+            np.abs(x[:, 1]) < 0.3, "forward", np.where(x[:, 1] > 0, "left", "right")
+        ),
+    )
     tree = DecisionTree(kinds=["continuous", "toroidal", "categorical"]).fit(x, y)
     return hand_written(
         "go-to",
-        [("forward", "forward"), ("left", "rotate-left"), ("right", "rotate-right"),
-         ("done", "done")],
+        [
+            ("forward", "forward"),
+            ("left", "rotate-left"),
+            ("right", "rotate-right"),
+            ("done", "done"),
+        ],
         [("distance-to(A)", "continuous"), ("angle-to(A)", "toroidal")],
-        {"start": "forward", "forward": Tree(tree), "left": Tree(tree),
-         "right": Tree(tree)},
+        {
+            "start": "forward",
+            "forward": Tree(tree),
+            "left": Tree(tree),
+            "right": Tree(tree),
+        },
         parameters=["A"],
     )
 
@@ -43,8 +57,11 @@ def goto() -> HFA:
 def harvest(g: HFA) -> HFA:
     return hand_written(
         "harvest",
-        [State("go-to", g, {"A": "nearest-food"}), ("load", "load-food"),
-         ("done", "done")],
+        [
+            State("go-to", g, {"A": "nearest-food"}),
+            ("load", "load-food"),
+            ("done", "done"),
+        ],
         [("food-below-me", "continuous")],
         {"start": "go-to", "go-to": "load", "load": "done"},
     )
@@ -108,24 +125,43 @@ def tree_of(data: dict) -> dict:
 
 BAD = {
     "missing field": (lambda d: d.pop("states"), "states: missing field"),
-    "mistyped field": (lambda d: d.__setitem__("features", "x"), "features: expected a list"),
-    "mistyped state": (lambda d: d["states"][1].__setitem__("name", 3),
-                       r"states\[1\].name: expected a string"),
+    "mistyped field": (
+        lambda d: d.__setitem__("features", "x"),
+        "features: expected a list",
+    ),
+    "mistyped state": (
+        lambda d: d["states"][1].__setitem__("name", 3),
+        r"states\[1\].name: expected a string",
+    ),
     "unknown schema": (lambda d: d.__setitem__("schema", 99), "schema: unknown schema"),
-    "unknown feature kind": (lambda d: d["features"][0].__setitem__("kind", "angular"),
-                             r"features\[0\].kind: unknown feature kind 'angular'"),
-    "bad feature name": (lambda d: d["features"][0].__setitem__("name", "dist(("),
-                         r"features\[0\].name"),
-    "unknown transition": (lambda d: d["transitions"][0].__setitem__("kind", "magic"),
-                           r"transitions\[0\].kind"),
-    "into start": (lambda d: d["transitions"][0].__setitem__("to", "start"),
-                   r"transitions\[0\].*only the done state"),
-    "unknown field": (lambda d: d["transitions"][1].__setitem__("to", "start"),
-                      r"transitions\[1\]: unknown field 'to'"),
+    "unknown feature kind": (
+        lambda d: d["features"][0].__setitem__("kind", "angular"),
+        r"features\[0\].kind: unknown feature kind 'angular'",
+    ),
+    "bad feature name": (
+        lambda d: d["features"][0].__setitem__("name", "dist(("),
+        r"features\[0\].name",
+    ),
+    "unknown transition": (
+        lambda d: d["transitions"][0].__setitem__("kind", "magic"),
+        r"transitions\[0\].kind",
+    ),
+    "into start": (
+        lambda d: d["transitions"][0].__setitem__("to", "start"),
+        r"transitions\[0\].*only the done state",
+    ),
+    "unknown field": (
+        lambda d: d["transitions"][1].__setitem__("to", "start"),
+        r"transitions\[1\]: unknown field 'to'",
+    ),
     "node index out of range": (
-        lambda d: _first_split(tree_of(d)).__setitem__("inside", 999), "999"),
-    "NaN threshold": (lambda d: _first_split(tree_of(d)).__setitem__("lo", float("nan")),
-                      "(?i)nan"),
+        lambda d: _first_split(tree_of(d)).__setitem__("inside", 999),
+        "999",
+    ),
+    "NaN threshold": (
+        lambda d: _first_split(tree_of(d)).__setitem__("lo", float("nan")),
+        "(?i)nan",
+    ),
 }
 
 
@@ -147,8 +183,11 @@ def test_bad_go_to_file_is_a_library_error_naming_file_and_path(lib_dir, case):
 
 def test_unknown_behavior(lib_dir):
     edit(lib_dir, "harvest", lambda d: d["states"][1].__setitem__("hfa", "go-too"))
-    with pytest.raises(LibraryError, match=r"harvest.json: states\[1\].hfa: behavior "
-                                           r"'go-too' is not in the library; known"):
+    with pytest.raises(
+        LibraryError,
+        match=r"harvest.json: states\[1\].hfa: behavior "
+        r"'go-too' is not in the library; known",
+    ):
         load_library(lib_dir)
 
 
@@ -168,9 +207,16 @@ def test_recursion_cycle(lib_dir):
         load_library(lib_dir)
 
 
-@pytest.mark.parametrize("content", [b"{\"schema\": 1, \"name\": \"go-to\", \"sta",
-                                     b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR",
-                                     b"", b"[1, 2]", b"{not json}"])
+@pytest.mark.parametrize(
+    "content",
+    [
+        b'{"schema": 1, "name": "go-to", "sta',
+        b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR",
+        b"",
+        b"[1, 2]",
+        b"{not json}",
+    ],
+)
 def test_truncated_binary_or_invalid_files(lib_dir, content):
     (lib_dir / "go-to.json").write_bytes(content)
     with pytest.raises(LibraryError, match="go-to.json"):
@@ -199,8 +245,9 @@ def test_loading_is_all_or_nothing(lib_dir):
 
 
 def test_hand_written_function_cannot_be_saved(tmp_path):
-    h = hand_written("f", [("fwd", "forward")], [], {"start": "fwd",
-                                                     "fwd": lambda f, d: "fwd"})
+    h = hand_written(
+        "f", [("fwd", "forward")], [], {"start": "fwd", "fwd": lambda f, d: "fwd"}
+    )
     with pytest.raises(LibraryError, match="cannot be saved"):
         Library([h]).save(tmp_path)
     assert list(tmp_path.iterdir()) == []

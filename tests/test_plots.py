@@ -9,6 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.collections import LineCollection, PathCollection
+from matplotlib.patches import FancyArrowPatch
+from PIL import Image, ImageSequence
+
+from hfa_marl import Group, Tree, load_library
 from hfa_marl.analysis.plots import (
     RunRecord,
     animate_run,
@@ -20,13 +25,8 @@ from hfa_marl.analysis.plots import (
     plot_yield,
     record_run,
 )
-from hfa_marl.envs import ForagingWorld, HandCodedForager
-from matplotlib.collections import LineCollection, PathCollection
-from matplotlib.patches import FancyArrowPatch
-from PIL import Image, ImageSequence
-
-from hfa_marl import Group, Tree, load_library
 from hfa_marl.display import hierarchy, transition_edges, tree_rules
+from hfa_marl.envs import ForagingWorld, HandCodedForager
 
 
 @pytest.fixture(scope="module")

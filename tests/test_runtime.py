@@ -32,8 +32,10 @@ def finisher() -> HFA:
         "finisher",
         [("forward", "forward"), ("done", "done")],
         [("x", "continuous")],
-        {"start": "forward",
-         "forward": lambda f, done: "done" if f["x"] > 0 else "forward"},
+        {
+            "start": "forward",
+            "forward": lambda f, done: "done" if f["x"] > 0 else "forward",
+        },
     )
 
 
@@ -77,7 +79,9 @@ def test_child_is_reset_on_entry_and_done_flag_persists(world):
         return "fin"
 
     parent = hand_written(
-        "parent", [("fin", child), ("left", "rotate-left")], [],
+        "parent",
+        [("fin", child), ("left", "rotate-left")],
+        [],
         {"start": "fin", "fin": parent_t},
     )
     r = Runner(parent, world)
@@ -90,7 +94,9 @@ def test_child_is_reset_on_entry_and_done_flag_persists(world):
     assert seen == [False, False, True, True]
     # re-entry clears it
     parent2 = hand_written(
-        "parent2", [("fin", child), ("left", "rotate-left")], [],
+        "parent2",
+        [("fin", child), ("left", "rotate-left")],
+        [],
         {"start": "left", "left": "fin", "fin": "fin"},
     )
     r2 = Runner(parent2, world)
@@ -108,9 +114,11 @@ def test_parameters_ground_through_bindings(world):
         "go-to",
         [("fwd", "forward"), ("left", "rotate-left")],
         [("distance-to(A)", "continuous"), ("angle-to(A)", "toroidal")],
-        {"start": "fwd",
-         "fwd": lambda f, d: "left" if f["angle-to(A)"] > 0.5 else "fwd",
-         "left": lambda f, d: "fwd" if f["angle-to(A)"] <= 0.5 else "left"},
+        {
+            "start": "fwd",
+            "fwd": lambda f, d: "left" if f["angle-to(A)"] > 0.5 else "fwd",
+            "left": lambda f, d: "fwd" if f["angle-to(A)"] <= 0.5 else "left",
+        },
         parameters=["A"],
     )
     top = hand_written("top", [State("go", goto, {"A": "food"})], [], {"start": "go"})
@@ -134,8 +142,9 @@ def test_unknown_action_is_a_grounding_error(world):
 
 
 def test_function_returning_bad_state_is_reported(world):
-    h = hand_written("bad", [("fwd", "forward")], [],
-                     {"start": "fwd", "fwd": lambda f, d: "start"})
+    h = hand_written(
+        "bad", [("fwd", "forward")], [], {"start": "fwd", "fwd": lambda f, d: "start"}
+    )
     r = Runner(h, world)
     r.reset(0)
     r.step(ROW)  # start
@@ -165,12 +174,19 @@ def test_start_and_done_rules():
 
 
 def test_child_parameters_must_be_bound():
-    goto = hand_written("go-to", [("fwd", "forward")], [("distance-to(A)", "continuous")],
-                        {"start": "fwd"}, parameters=["A"])
+    goto = hand_written(
+        "go-to",
+        [("fwd", "forward")],
+        [("distance-to(A)", "continuous")],
+        {"start": "fwd"},
+        parameters=["A"],
+    )
     with pytest.raises(ValidationError, match="not bound"):
         hand_written("top", [("go", goto)], [], {"start": "go"})
     with pytest.raises(ValidationError, match="does not have"):
-        hand_written("top", [State("go", goto, {"A": "x", "B": "y"})], [], {"start": "go"})
+        hand_written(
+            "top", [State("go", goto, {"A": "x", "B": "y"})], [], {"start": "go"}
+        )
 
 
 def test_vectorized_function_transition(world):
@@ -181,7 +197,9 @@ def test_vectorized_function_transition(world):
         return np.where(f["x"] > 0, "left", "fwd")
 
     h = hand_written(
-        "v", [("fwd", "forward"), ("left", "rotate-left")], [("x", "continuous")],
+        "v",
+        [("fwd", "forward"), ("left", "rotate-left")],
+        [("x", "continuous")],
         {"start": "fwd", "fwd": Function(fn, ("fwd", "left"), vectorized=True)},
     )
     from hfa_marl import VectorRuntime

@@ -39,8 +39,12 @@ def trained():
 def test_records_transition_and_default_with_provenance():
     world = ForagingWorld(n_agents=1, n_waypoints=1, n_food_patches=0)
     obs = world.reset(0)
-    s = TrainingSession("go-to", ["rotate-left", "forward"],
-                        ["distance-to(A)", "angle-to(A)"], parameters=["A"])
+    s = TrainingSession(
+        "go-to",
+        ["rotate-left", "forward"],
+        ["distance-to(A)", "angle-to(A)"],
+        parameters=["A"],
+    )
     s.start(world, 0, bind={"A": "waypoint-1"})
     assert s.act(obs[0], "forward") == world.actions.index("idle")  # start: a tick
     assert s.examples == []  # a choice is taken from the second tick on
@@ -48,9 +52,13 @@ def test_records_transition_and_default_with_provenance():
     assert a == world.actions.index("forward")
     ex = s.examples
     assert [(e.state, e.next, e.default, e.done) for e in ex] == [
-        ("start", "forward", False, False), ("forward", "forward", True, False)]
-    cols = [world.columns.index("distance-to(waypoint-1)"),
-            world.columns.index("angle-to(waypoint-1)")]
+        ("start", "forward", False, False),
+        ("forward", "forward", True, False),
+    ]
+    cols = [
+        world.columns.index("distance-to(waypoint-1)"),
+        world.columns.index("angle-to(waypoint-1)"),
+    ]
     assert ex[0].features == tuple(float(v) for v in obs[0][cols])
     assert (ex[0].episode, ex[0].tick) == (0, 1)
     s.act(obs[0], None)  # no change, nothing recorded
@@ -65,18 +73,26 @@ def test_train_drops_unreached_states_and_keeps_parameters_unbound(trained):
     s = demos.train_go_to(0, episodes=3)
     h = s.train()
     assert h.parameters == ("A",)
-    assert {st.name for st in h.states} <= {"start", "rotate-left", "rotate-right",
-                                            "forward", "done"}
-    s2 = TrainingSession("two", ["forward", "rotate-left"], [("food-below-me",
-                                                              "continuous")])
+    assert {st.name for st in h.states} <= {
+        "start",
+        "rotate-left",
+        "rotate-right",
+        "forward",
+        "done",
+    }
+    s2 = TrainingSession(
+        "two", ["forward", "rotate-left"], [("food-below-me", "continuous")]
+    )
     world = ForagingWorld(n_agents=1)
     obs = world.reset(0)
     s2.start(world, 0)
     s2.act(obs[0])
     s2.act(obs[0], "forward")
     h2 = s2.train()
-    assert h2.state_names == ("start", "forward", "done") or \
-        h2.state_names == ("start", "forward")
+    assert h2.state_names == ("start", "forward", "done") or h2.state_names == (
+        "start",
+        "forward",
+    )
     assert isinstance(h2.transitions[0], Constant)
     with pytest.raises(HFAError, match="start"):
         TrainingSession("x", ["forward"], ["food-below-me"]).train()
@@ -188,17 +204,21 @@ def test_session_killed_mid_run_resumes_with_nothing_lost(tmp_path):
     finally:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-    lines = [json.loads(x) for x in log.read_bytes().splitlines()
-             if x.strip() and x.endswith(b"}")]
+    lines = [
+        json.loads(x)
+        for x in log.read_bytes().splitlines()
+        if x.strip() and x.endswith(b"}")
+    ]
     logged = [x for x in lines if x["type"] == "example"]
     s = TrainingSession.resume(log)
     assert len(s.examples) >= 40
-    assert [e.id for e in s.examples] == [x["id"] for x in logged][:len(s.examples)]
+    assert [e.id for e in s.examples] == [x["id"] for x in logged][: len(s.examples)]
     # it goes on where it stopped: new examples get fresh ids and are logged too
     world = ForagingWorld(n_agents=1, n_food_patches=0, n_waypoints=1)
     before = len(s.examples)
-    demos.run_episode(s, world, demos.GoTo("waypoint-1"), seed=5000,
-                      bind={"A": "waypoint-1"})
+    demos.run_episode(
+        s, world, demos.GoTo("waypoint-1"), seed=5000, bind={"A": "waypoint-1"}
+    )
     assert len(s.examples) > before
     ids = [e.id for e in s.examples]
     assert len(set(ids)) == len(ids)
@@ -233,8 +253,12 @@ def learned(world, seed):
 
 
 def hand_coded(world, seed):
-    f = HandCodedForager(world.columns, world.actions, world.config.capacity,
-                         turn_rate=world.config.turn_rate)
+    f = HandCodedForager(
+        world.columns,
+        world.actions,
+        world.config.capacity,
+        turn_rate=world.config.turn_rate,
+    )
     f.reset(world.n_agents)
     return f.act
 

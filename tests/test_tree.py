@@ -106,6 +106,43 @@ def test_iris_matches_j48():
     assert (tree.predict(X) == y).mean() == pytest.approx(0.98)
 
 
+WEATHER = """sunny 85 85 no no
+sunny 80 90 yes no
+overcast 83 86 no yes
+rainy 70 96 no yes
+rainy 68 80 no yes
+rainy 65 70 yes no
+overcast 64 65 yes yes
+sunny 72 95 no no
+sunny 69 70 no yes
+rainy 75 80 no yes
+sunny 75 70 yes yes
+overcast 72 90 yes yes
+overcast 81 75 no yes
+rainy 71 91 yes no"""
+
+
+def test_weather_matches_j48():
+    # J48 on weather.numeric: outlook = sunny: humidity <= 75: yes (2), > 75: no (3);
+    # overcast: yes (4); rainy: windy = TRUE: no (2), FALSE: yes (3)
+    rows = [r.split() for r in WEATHER.splitlines()]
+    outlook = {"sunny": 0, "overcast": 1, "rainy": 2}
+    X = np.array([[outlook[r[0]], float(r[1]), float(r[2]), r[3] == "yes"]
+                  for r in rows])
+    y = [r[4] for r in rows]
+    kinds = ["categorical", "continuous", "continuous", "categorical"]
+    tree = DecisionTree(kinds=kinds).fit(X, y)
+    assert tree.node_feature_[0] == 0
+    sunny = tree.node_inside_[0]
+    assert tree.node_feature_[sunny] == 2
+    assert tree.node_hi_[sunny] == np.nextafter(75.0, 76.0)
+    # counts are (no, yes); the last two are the default leaves of the outlook and
+    # windy tests, holding those nodes' own counts
+    leaves = sorted(map(tuple, tree.leaf_counts_.tolist()))
+    assert leaves == sorted([(0, 2), (3, 0), (0, 4), (2, 0), (0, 3), (2, 3), (5, 9)])
+    assert (tree.predict(X) == np.array(y)).all()
+
+
 def test_categorical_multiway_split_and_unseen_value():
     X = np.array([[0.0], [0], [0], [1], [1], [1], [2], [2], [2]])
     y = np.array(["a", "a", "a", "b", "b", "b", "c", "c", "c"])
@@ -227,6 +264,7 @@ def test_all_compiled_paths_agree(seed, n):
     Q[5:10, 1] += TWO_PI * 3  # angles far out of range
     leaves = tree.apply(Q)
     assert leaves.dtype == np.int64
+    assert tree.apply(Q[:3]).tolist() == leaves[:3].tolist()  # the few-rows path
     assert [tree.apply_one(r) for r in Q] == leaves.tolist()
     assert [tree.apply_one(r.tolist()) for r in Q[:20]] == leaves[:20].tolist()
     assert [leaf_of(tree, r) for r in Q[:50]] == leaves[:50].tolist()
@@ -235,13 +273,16 @@ def test_all_compiled_paths_agree(seed, n):
     np.testing.assert_array_equal(tree.predict_proba(Q), tree.leaf_proba_[leaves])
 
 
-def test_batched_walk_is_chunked_consistently():
+@pytest.mark.parametrize("prune", [True, False])
+def test_batched_walk_is_chunked_consistently(prune):
     X, y = mixed_data(5, 400, noise=0.3)
-    tree = DecisionTree(kinds=MIXED).fit(X, y)
+    tree = DecisionTree(kinds=MIXED, prune=prune).fit(X, y)
+    assert prune or tree._compact > 0  # the walk drops finished rows midway
     Q, _ = mixed_data(6, 40000)
     leaves = tree.apply(Q)
     sample = np.random.default_rng(0).choice(len(Q), 300, replace=False)
     assert [tree.apply_one(Q[i]) for i in sample] == leaves[sample].tolist()
+    assert [tree.apply_one(q) for q in Q[:2000]] == leaves[:2000].tolist()
 
 
 def test_compiled_tables():
@@ -326,6 +367,53 @@ def test_pruning_shrinks_noisy_trees_without_hurting_accuracy():
     assert harsh.n_leaves_ <= pruned.n_leaves_
     acc = lambda t: (t.predict(Q) == yq).mean()  # noqa: E731
     assert acc(pruned) >= acc(grown) - 0.02
+
+
+@quick
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(20, 300))
+def test_pruned_tree_keeps_its_cases_consistent(seed, n):
+    # after collapse, pruning and subtree raising every node's cases are its
+    # children's cases, routed by its test, and its counts are theirs
+    X, y = mixed_data(seed, n, noise=0.4)
+    codes = [_c45.CONTINUOUS, _c45.TOROIDAL, _c45.CATEGORICAL]
+    g = _c45.Grower(X, y, codes, 3, 2)
+    root = g.grow()
+    p = _c45.Pruner(g.X, g.y, 3, 0.25)
+    p.collapse(root)
+    p.prune(root)
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        np.testing.assert_array_equal(node.counts,
+                                      np.bincount(g.y[node.rows], minlength=3))
+        if node.feature < 0:
+            continue
+        parts = _c45.route(node, node.rows, g.X)
+        assert len(parts) == len(node.children)
+        for ch, part in zip(node.children, parts, strict=True):
+            assert sorted(ch.rows.tolist()) == sorted(part.tolist())
+        stack.extend(node.children)
+
+
+def test_raising_over_a_categorical_test_adds_branches_for_new_values():
+    # J48 has a branch per value of the attribute; ours has one per value seen, so
+    # cases with another value get a new branch (in sorted place) when raised in
+    X = np.array([[0.0], [0], [2], [2], [1], [1]])
+    y = np.array([0, 0, 1, 1, 1, 0])
+    node = _c45.Node(np.arange(4), np.array([2, 2]))
+    node.feature, node.values = 0, np.array([0.0, 2.0])
+    node.children = [_c45.Node(np.arange(2), np.array([2, 0])),
+                     _c45.Node(np.arange(2, 4), np.array([0, 2]))]
+    p = _c45.Pruner(X, y, 2, 0.25)
+    node.est = sum(p.prune(ch) for ch in node.children)
+    assert node.est == pytest.approx(p.est_dist([2, 0]) + p.est_dist([0, 2]))
+    # the two value-1 cases, scored as an empty branch of their own
+    extra = p.est_branch(node, np.array([4, 5]))
+    assert extra == pytest.approx(node.est + p.est_dist([1, 1]))
+    p.redistribute(node, np.arange(6))
+    assert node.values.tolist() == [0.0, 1.0, 2.0]
+    assert [ch.rows.tolist() for ch in node.children] == [[0, 1], [4, 5], [2, 3]]
+    assert node.counts.tolist() == [3, 3]
 
 
 def test_pessimistic_error_bound():

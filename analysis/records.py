@@ -1,0 +1,216 @@
+"""Records on disk and in tables: CSV and JSON, and a mean-over-seeds summary.
+
+Records are plain dicts of JSON-safe values (what :func:`~hfa_marl.analysis.evaluate`
+returns), so both formats hold them exactly; CSV reads numbers back as ``int`` or
+``float`` and ``True``/``False`` as booleans, and an empty cell as None.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from hfa_marl.errors import HFAError
+
+__all__ = [
+    "RecordsError",
+    "format_table",
+    "load_records",
+    "save_records",
+    "summarize",
+]
+
+FORMATS = (".csv", ".json")
+
+
+class RecordsError(HFAError, ValueError):
+    """A records file cannot be read or written; the message names the file."""
+
+
+def _format(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
+        raise RecordsError(
+            f"{path}: unknown records format {suffix or '(no suffix)'!r}; "
+            f"use one of {list(FORMATS)}"
+        )
+    return suffix
+
+
+def _columns(records: Sequence[Mapping[str, Any]]) -> list[str]:
+    cols: dict[str, None] = {}
+    for r in records:
+        cols.update(dict.fromkeys(r))
+    return list(cols)
+
+
+def save_records(records: Iterable[Mapping[str, Any]], path: str | Path) -> Path:
+    """Write records to ``path`` (``.csv`` or ``.json``, by suffix), atomically."""
+    path = Path(path)
+    fmt = _format(path)
+    rows = [dict(r) for r in records]
+    if fmt == ".json":
+        text = json.dumps(rows, indent=1, allow_nan=False, default=_default) + "\n"
+    else:
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=_columns(rows), lineterminator="\n")
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: "" if v is None else v for k, v in r.items()})
+        text = buf.getvalue()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _write_atomic(path, text)
+    return path
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """Write a sibling temporary file, then rename it over ``path`` (the file keeps
+    the permissions the umask gives, unlike ``mkstemp``'s 0600)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _default(v: Any) -> Any:
+    if hasattr(v, "item"):  # numpy scalars
+        return v.item()
+    raise TypeError(f"{type(v).__name__} is not JSON-safe")
+
+
+_INT = re.compile(r"^[+-]?\d+$")
+
+
+def _cell(text: str) -> Any:
+    if text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    if _INT.match(text):
+        return int(text)
+    try:
+        value = float(text)
+    except ValueError:
+        return text
+    return value
+
+
+def load_records(path: str | Path) -> list[dict[str, Any]]:
+    """Read records written by :func:`save_records` (or any CSV with a header, or a
+    JSON list of objects)."""
+    path = Path(path)
+    fmt = _format(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RecordsError(f"{path}: no such records file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise RecordsError(f"{path}: cannot be read: {err}") from None
+    if not text.strip():
+        raise RecordsError(f"{path}: empty records file")
+    if fmt == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise RecordsError(
+                f"{path}: invalid JSON at line {err.lineno} column {err.colno}: "
+                f"{err.msg}"
+            ) from None
+        if isinstance(data, dict) and isinstance(data.get("records"), list):
+            data = data["records"]
+        if not isinstance(data, list) or not all(isinstance(r, dict) for r in data):
+            raise RecordsError(f"{path}: expected a JSON list of records (objects)")
+        return data
+    reader = csv.reader(io.StringIO(text))
+    try:
+        rows = list(reader)
+    except csv.Error as err:
+        raise RecordsError(f"{path}: bad CSV: {err}") from None
+    header, body = rows[0], [r for r in rows[1:] if r]
+    if len(set(header)) != len(header) or not all(header):
+        raise RecordsError(
+            f"{path}: line 1: the CSV header has empty or repeated names"
+        )
+    out = []
+    for lineno, row in enumerate(body, 2):
+        if len(row) != len(header):
+            raise RecordsError(
+                f"{path}: line {lineno}: {len(row)} cells, but the header has "
+                f"{len(header)} columns"
+            )
+        out.append({k: _cell(v) for k, v in zip(header, row, strict=True)})
+    return out
+
+
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    m = sum(values) / len(values)
+    if len(values) < 2:
+        return m, 0.0
+    var = sum((v - m) ** 2 for v in values) / (len(values) - 1)
+    return m, math.sqrt(var)
+
+
+def summarize(
+    records: Iterable[Mapping[str, Any]],
+    by: Sequence[str] = ("behavior", "n_agents"),
+    value: str = "yield",
+) -> list[dict[str, Any]]:
+    """Mean, sample standard deviation, min, max and count of ``value`` per group of
+    ``by`` (groups in order of first appearance)."""
+    groups: dict[tuple, list[float]] = {}
+    for r in records:
+        if value not in r:
+            raise RecordsError(f"records have no {value!r} field; fields: {list(r)}")
+        missing = [k for k in by if k not in r]
+        if missing:
+            raise RecordsError(f"records have no {missing} field(s); fields: {list(r)}")
+        v = r[value]
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise RecordsError(f"{value!r} must be a number; got {v!r}")
+        groups.setdefault(tuple(r[k] for k in by), []).append(float(v))
+    out = []
+    for key, vals in groups.items():
+        m, s = _mean_std(vals)
+        out.append({**dict(zip(by, key, strict=True)), "mean": m, "std": s,
+                    "min": min(vals), "max": max(vals), "count": len(vals)})
+    return out
+
+
+def format_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None
+                 ) -> str:
+    """A plain aligned text table (numbers right-aligned, floats to 2 decimals)."""
+    if not rows:
+        return "(no records)\n"
+    cols = list(columns) if columns is not None else _columns(rows)
+
+    def cell(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:.2f}"
+        return "" if v is None else str(v)
+
+    table = [[cell(r.get(c)) for c in cols] for r in rows]
+    numeric = [all(isinstance(r.get(c), int | float) and not isinstance(r.get(c), bool)
+                   for r in rows) for c in cols]
+    widths = [max(len(c), *(len(row[j]) for row in table)) for j, c in enumerate(cols)]
+
+    def line(cells: Sequence[str]) -> str:
+        parts = zip(cells, widths, numeric, strict=True)
+        text = "  ".join(c.rjust(w) if num else c.ljust(w) for c, w, num in parts)
+        return text.rstrip()
+
+    out = [line(cols), line(["-" * w for w in widths])]
+    out.extend(line(row) for row in table)
+    return "\n".join(out) + "\n"

@@ -1,0 +1,618 @@
+"""Controller agents: HFAs that command a team of agents (the paper's "hierarchies of
+agents, with certain agents in control of teams of other agents").
+
+A controller is an ordinary HFA, trained, saved and run like any behavior. What makes
+it a controller is the world it runs on: a :class:`Team`. A team *is* a world in the
+sense of :mod:`hfa_marl.grounding` (``columns``, ``column_kinds``, ``actions``), one
+row per team, so everything that trains or runs an HFA on a world works on it
+unchanged: ``TrainingSession.start(team, 0)``, ``Group(controller, team)``, the
+reference :class:`~hfa_marl.runtime.Runner` and the vectorized runtime.
+
+**Features** (``Team.columns``) are aggregates over the team's members, computed with
+numpy from the members' observation rows, one reduction per statistic for all
+columns and teams at once:
+
+- ``team-done-fraction``: the fraction of members whose current command behavior has
+  raised its done flag (0 for atomic commands and before the first command);
+- for every continuous member column ``c``: ``team-mean(c)``, ``team-min(c)``,
+  ``team-max(c)`` and ``team-fraction(c)`` (the fraction of members with ``c > 0``);
+  for every categorical column only ``team-fraction(c)``; toroidal columns (angles)
+  are not aggregated. A member column that has a target slot, ``base(T)``, gives
+  ``team-<stat>-base(T)``, e.g. ``team-min-distance-to(nearest-food)``: the slot stays
+  a slot, so a controller may take parameters like any behavior
+  (``team-mean-distance-to(A)``). All aggregates are continuous.
+
+**Atomic behaviors** (``Team.actions``) are *commands*: "run behavior X with bindings
+Y on every member". A command is a library behavior of the member world with its
+parameters bound to ground targets, or an atomic action of the member world itself.
+Its name is the whole definition, so a controller saved as ordinary JSON (its states
+are atomic: ``{"atomic": "harvest"}``) recovers its command table when loaded
+(:meth:`Team.for_controller`):
+
+- ``harvest``: the member world's action ``harvest`` if it has one, else the library
+  behavior ``harvest`` (which must have no parameters);
+- ``go-to__A__station``: the library behavior ``go-to`` with ``A=station``; more
+  bindings append more ``__P__target`` pairs, in the behavior's parameter order.
+  (State names may only use ``[A-Za-z0-9_-]``, so ``go-to@A=station`` is not a name;
+  behavior, parameter and target names may not contain ``__``.)
+
+``idle`` is always among the actions and means **keep the current command**: the
+controller's start and done states (one tick each) are its own bookkeeping and do not
+stall the team. Before the first command the members idle. To make a team stand
+still, give it a command of the member world's atomic ``idle`` under another name,
+e.g. ``Command("rest", "idle")``.
+
+**A command is issued** when a team's controller action switches to it from any other
+action (``idle`` included), as a parent HFA resets a child it enters: the members of
+that team are restarted in bulk in that command's runtime (state ``start``, done
+flags cleared, fresh random streams), so ``team-done-fraction`` starts at 0, and their
+first tick is ``start`` (idle). While the command stays, members keep running it; a
+member whose command behavior raised done goes on as a root HFA does (done, start,
+...) and its done flag stays raised until the next issue, as a child's does while its
+parent stays in the state. There is one :class:`~hfa_marl.vectorized.VectorRuntime`
+per command over all the team's members; each tick every command in use advances its
+members in one pass.
+
+**One tick** (:class:`TeamRunner`): ``rows = team.observe(obs)`` (aggregates of the
+world as the last action left it, done flags as the members' last tick left them),
+the controllers decide and perform on ``rows`` (their transition sees the members'
+done fraction of the same tick, as a parent sees its child's done flag), then
+``team.step(commands)`` issues changed commands and advances the members, returning
+one atomic action per member. ``observe`` must precede each ``step``.
+
+**Controllers of controllers** follow by construction: a team's member world may
+itself be a :class:`Team`. Its members are then the lower teams (its rows), its
+aggregates are over their aggregate rows (``team-mean-team-mean(food-stored-in-me)``,
+or ``team-done-fraction``: the fraction of lower controllers that raised done), and
+its commands are controller behaviors of the lower team world (``forage-team``) or
+the lower team's own commands (``deposit``: every lower team is commanded to deposit).
+``observe`` and ``step`` take and return the *bottom* world's arrays, passing through
+every level, so a :class:`TeamRunner` drives any depth of hierarchy.
+
+Recording caveat: ``TrainingSession`` records the default example ``<S_j, f, S_j>``
+with the features ``f`` read before the switch, so the ``team-done-fraction`` it
+holds is the old command's (the core corrects this only for the implicit ``done``
+feature). Coaches that use the done fraction should expect their entered state's
+default examples to carry it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import numpy as np
+
+from hfa_marl.errors import GroundingError, HFAError, ValidationError
+from hfa_marl.features import FeatureKind, format_feature, is_valid_name, parse_feature
+from hfa_marl.grounding import schema_of, top_binding
+from hfa_marl.groups import Group
+from hfa_marl.model import DONE_BEHAVIOR, HFA, IDLE, START
+from hfa_marl.rng import agent_keys
+from hfa_marl.vectorized import VectorRuntime
+
+__all__ = [
+    "DONE_FRACTION",
+    "SEP",
+    "STATS",
+    "Command",
+    "Team",
+    "TeamRunner",
+    "aggregate_name",
+    "command_name",
+    "controller_commands",
+    "parse_command",
+    "resolve_command",
+]
+
+#: Separator of a command name's parts: ``go-to__A__station``.
+SEP = "__"
+#: The aggregate column of done flags.
+DONE_FRACTION = "team-done-fraction"
+#: Statistics of continuous member columns (categorical ones get ``fraction`` only).
+STATS = ("mean", "min", "max", "fraction")
+_RESERVED = (IDLE, DONE_BEHAVIOR, START)
+_CON = FeatureKind.CONTINUOUS.value
+_CAT = FeatureKind.CATEGORICAL.value
+
+
+# ------------------------------------------------------------------------ commands
+
+
+@dataclass(frozen=True)
+class Command:
+    """One atomic behavior of a controller: run ``behavior`` (a library HFA of the
+    member world with ``bindings``, or one of its atomic action names) on the team."""
+
+    name: str
+    behavior: HFA | str
+    bindings: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bindings", MappingProxyType(dict(self.bindings)))
+        if not is_valid_name(self.name) or self.name in _RESERVED:
+            raise ValidationError(
+                f"command name {self.name!r} is not a valid name or is reserved "
+                f"({', '.join(_RESERVED)})"
+            )
+        if isinstance(self.behavior, HFA):
+            top_binding(self.behavior, self.bindings)
+        elif not isinstance(self.behavior, str):
+            raise ValidationError(f"command {self.name!r}: behavior must be an HFA or "
+                                  "an atomic action name")
+        elif self.bindings:
+            raise ValidationError(
+                f"command {self.name!r}: atomic action {self.behavior!r} takes no "
+                "bindings"
+            )
+
+    @property
+    def is_hfa(self) -> bool:
+        return isinstance(self.behavior, HFA)
+
+    @property
+    def behavior_name(self) -> str:
+        return self.behavior.name if isinstance(self.behavior, HFA) else self.behavior
+
+
+def command_name(behavior: HFA | str, bindings: Mapping[str, str] | None = None) -> str:
+    """The conventional name of a command: ``harvest``, ``go-to__A__station``.
+
+    Bindings go in the behavior's parameter order (sorted by parameter when
+    ``behavior`` is only a name), so one command has one name.
+    """
+    bindings = dict(bindings or {})
+    name = behavior.name if isinstance(behavior, HFA) else behavior
+    order = list(behavior.parameters) if isinstance(behavior, HFA) else sorted(bindings)
+    parts = [name]
+    for p in order:
+        if p in bindings:
+            parts += [p, bindings[p]]
+    for part in parts:
+        if not is_valid_name(part) or SEP in part:
+            raise ValidationError(
+                f"command part {part!r} is not a name without {SEP!r}; cannot name "
+                f"the command {name}{bindings}"
+            )
+    return SEP.join(parts)
+
+
+def parse_command(name: str) -> tuple[str, dict[str, str]]:
+    """``'go-to__A__station'`` -> ``('go-to', {'A': 'station'})``."""
+    if not is_valid_name(name):
+        raise ValidationError(f"command name {name!r} is not a valid name")
+    parts = name.split(SEP)
+    if len(parts) % 2 == 0 or any(not p for p in parts):
+        raise ValidationError(
+            f"command name {name!r}: expected 'behavior' or "
+            f"'behavior{SEP}P{SEP}target[{SEP}Q{SEP}target...]'"
+        )
+    rest = parts[1:]
+    return parts[0], dict(zip(rest[::2], rest[1::2], strict=True))
+
+
+def resolve_command(
+    spec: str | Command | HFA | tuple[str, Mapping[str, str]],
+    member_actions: Sequence[str],
+    library: Mapping[str, HFA] | None = None,
+) -> Command:
+    """A :class:`Command` from its name (the convention above), an HFA without
+    parameters, or a ``(behavior, bindings)`` pair. A name without bindings that is
+    an atomic action of the member world is that action (what the world does itself
+    comes first); otherwise it is looked up in ``library``."""
+    if isinstance(spec, Command):
+        return spec
+    if isinstance(spec, HFA):
+        return Command(command_name(spec), spec)
+    if isinstance(spec, tuple) and len(spec) == 2:
+        behavior, bindings = str(spec[0]), dict(spec[1])
+        if not bindings and behavior in member_actions:
+            return Command(behavior, behavior)
+        hfa = _look_up(behavior, library, member_actions)
+        return Command(command_name(hfa, bindings), hfa, bindings)
+    if not isinstance(spec, str):
+        raise ValidationError(
+            f"command {spec!r}: expected a name, a Command, an HFA or "
+            "(behavior, bindings)"
+        )
+    behavior, bindings = parse_command(spec)
+    if not bindings and behavior in member_actions:
+        return Command(spec, behavior)
+    hfa = _look_up(behavior, library, member_actions)
+    return Command(spec, hfa, bindings)
+
+
+def _look_up(
+    behavior: str, library: Mapping[str, HFA] | None, member_actions: Sequence[str]
+) -> HFA:
+    if library is not None and behavior in library:
+        return library[behavior]
+    raise GroundingError(
+        f"command behavior {behavior!r} is neither an action of the member world "
+        f"({list(member_actions)}) nor a library behavior"
+        + ("" if library is None else f" ({sorted(library)})")
+    )
+
+
+def controller_commands(
+    controller: HFA, member_world: object, library: Mapping[str, HFA] | None = None
+) -> tuple[Command, ...]:
+    """The command table of a (loaded) controller: its atomic behaviors other than
+    ``idle``, resolved by name against the member world and ``library``, sorted."""
+    _, actions = schema_of(member_world)
+    names = sorted(controller.atomic_behaviors() - {IDLE})
+    if not names:
+        raise ValidationError(f"{controller.name}: has no commands (atomic behaviors)")
+    return tuple(resolve_command(n, actions, library) for n in names)
+
+
+def aggregate_name(stat: str, column: str) -> str:
+    """``team-mean(food-stored-in-me)``; ``team-min-distance-to(nearest-food)`` for
+    a column with target slots (the slots stay slots)."""
+    base, args = parse_feature(column)
+    if args:
+        return format_feature(f"team-{stat}-{base}", args)
+    return f"team-{stat}({column})"
+
+
+# ---------------------------------------------------------------------------- team
+
+
+def _row_count(world: object) -> int:
+    n = getattr(world, "n_agents", None)
+    if isinstance(n, int | np.integer):
+        return int(n)
+    raise GroundingError(
+        f"{type(world).__name__} does not say how many agents (rows) it has "
+        "(no int n_agents)"
+    )
+
+
+def _restart(rt: VectorRuntime, who: np.ndarray, keys: np.ndarray) -> None:
+    """Reset the agents ``who`` of a runtime (start state, done flags cleared, tick
+    0, new random keys), leaving the others as they are."""
+    for st, dn in zip(rt.state, rt.done, strict=True):
+        st[who] = 0
+        dn[who] = False
+    rt.ticks[who] = 0
+    rt.keys[who] = keys
+
+
+class Team:
+    """The world of controller agents: each row is one team of member agents of
+    ``world``, each column an aggregate over a team's members, each action a command.
+
+    ``world``: the member world (``columns``, ``actions``, optional ``column_kinds``
+    and an int ``n_agents``), possibly another :class:`Team`. ``commands``: command
+    names, :class:`Command` objects, HFAs or ``(behavior, bindings)`` pairs (see
+    :func:`resolve_command`). ``teams``: the member rows of each team (disjoint,
+    non-empty); default one team of every row. ``aggregate``: the member columns to
+    aggregate (default all that are not toroidal); ``stats``: the statistics of
+    continuous columns.
+    """
+
+    def __init__(
+        self,
+        world: object,
+        commands: Sequence[str | Command | HFA | tuple[str, Mapping[str, str]]],
+        *,
+        teams: Sequence[Sequence[int]] | None = None,
+        library: Mapping[str, HFA] | None = None,
+        aggregate: Sequence[str] | None = None,
+        stats: Sequence[str] = STATS,
+        stochastic: bool = True,
+    ):
+        self.world = world
+        self.member_columns, self.member_actions = schema_of(world)
+        n_rows = _row_count(world)
+        self._init_teams(teams, n_rows)
+        self._init_commands(commands, library, stochastic)
+        self._init_columns(world, aggregate, stats)
+        self.reset()
+
+    # -- construction -------------------------------------------------------------
+
+    @classmethod
+    def for_controller(
+        cls, controller: HFA, world: object, library: Mapping[str, HFA] | None = None,
+        **kwargs: object,
+    ) -> Team:
+        """The team world a (loaded) controller runs on: its commands recovered from
+        its atomic behaviors' names (:func:`controller_commands`)."""
+        return cls(world, controller_commands(controller, world, library),
+                   library=library, **kwargs)  # type: ignore[arg-type]
+
+    def _init_teams(self, teams: Sequence[Sequence[int]] | None, n_rows: int) -> None:
+        if teams is None:
+            teams = [range(n_rows)]
+        groups = [np.asarray(list(t), dtype=np.intp) for t in teams]
+        if not groups or any(len(g) == 0 for g in groups):
+            raise ValidationError("a Team needs at least one team, each non-empty")
+        members = np.concatenate(groups)
+        if len(np.unique(members)) != len(members):
+            raise ValidationError("teams must not share members")
+        bad = members[(members < 0) | (members >= n_rows)]
+        if len(bad):
+            raise ValidationError(
+                f"member row {int(bad[0])} is out of range for a world of {n_rows} "
+                "agents"
+            )
+        #: the member rows (of the member world), team by team
+        self.members = members
+        #: the team of each member (aligned with ``members``)
+        self.team_of = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
+        self.sizes = np.array([len(g) for g in groups], dtype=np.int64)
+        self.n_teams = len(groups)
+        self._starts = np.concatenate([[0], np.cumsum(self.sizes)[:-1]]).astype(np.intp)
+        self._all_rows = len(members) == n_rows and bool(
+            np.array_equal(members, np.arange(n_rows)))
+
+    def _init_commands(self, commands: Sequence, library: Mapping[str, HFA] | None,
+                       stochastic: bool) -> None:
+        specs = [c for c in commands if c != IDLE]
+        cmds = tuple(resolve_command(c, self.member_actions, library) for c in specs)
+        if not cmds:
+            raise ValidationError("a Team needs at least one command besides idle")
+        names = [c.name for c in cmds]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValidationError(f"duplicate commands {dup}")
+        self.commands = cmds
+        #: the controller's atomic behaviors: the commands, then ``idle`` (keep)
+        self.actions: tuple[str, ...] = (*names, IDLE)
+        self.idle = len(cmds)
+        index = {a: i for i, a in enumerate(self.member_actions)}
+        if IDLE not in index:
+            raise GroundingError(
+                f"the member world has no {IDLE!r} action; its actions: "
+                f"{list(self.member_actions)}"
+            )
+        self._member_idle = index[IDLE]
+        self._atomic = np.full(len(cmds), -1, dtype=np.int64)
+        self._runtimes: list[VectorRuntime | None] = []
+        for k, c in enumerate(cmds):
+            if isinstance(c.behavior, HFA):
+                self._runtimes.append(VectorRuntime(
+                    c.behavior, self.world, bind=c.bindings, stochastic=stochastic))
+            else:
+                if c.behavior not in index:
+                    raise GroundingError(
+                        f"command {c.name!r}: {c.behavior!r} is not an action of the "
+                        f"member world; its actions: {list(self.member_actions)}"
+                    )
+                self._atomic[k] = index[c.behavior]
+                self._runtimes.append(None)
+
+    def _init_columns(self, world: object, aggregate: Sequence[str] | None,
+                      stats: Sequence[str]) -> None:
+        unknown = [s for s in stats if s not in STATS]
+        if unknown:
+            raise ValidationError(f"unknown statistics {unknown}; known: {list(STATS)}")
+        kinds = tuple(getattr(world, "column_kinds", ()) or ())
+        if len(kinds) != len(self.member_columns):
+            kinds = (_CON,) * len(self.member_columns)
+        index = {c: i for i, c in enumerate(self.member_columns)}
+        if aggregate is None:
+            aggregate = [c for c, k in zip(self.member_columns, kinds, strict=True)
+                         if k != FeatureKind.TOROIDAL.value]
+        missing = [c for c in aggregate if c not in index]
+        if missing:
+            raise GroundingError(
+                f"cannot aggregate {missing}: not columns of the member world; its "
+                f"columns: {list(self.member_columns)}"
+            )
+        names, stat_of, col_of = [DONE_FRACTION], [], []
+        for c in aggregate:
+            j = index[c]
+            if kinds[j] == FeatureKind.TOROIDAL.value:
+                raise ValidationError(f"cannot aggregate the toroidal column {c!r}")
+            for s in (stats if kinds[j] == _CON else ("fraction",)):
+                if s in stats:
+                    names.append(aggregate_name(s, c))
+                    stat_of.append(STATS.index(s))
+                    col_of.append(j)
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValidationError(f"aggregate columns clash: {dup}")
+        self.columns: tuple[str, ...] = tuple(names)
+        self.column_kinds: tuple[str, ...] = (_CON,) * len(names)
+        self.column_index: Mapping[str, int] = {c: i for i, c in enumerate(names)}
+        used = sorted(set(col_of))
+        pos = {c: i for i, c in enumerate(used)}
+        self._used = np.asarray(used, dtype=np.intp)
+        self._stat_of = np.asarray(stat_of, dtype=np.intp)
+        self._col_pos = np.asarray([pos[c] for c in col_of], dtype=np.intp)
+        self._stats_needed = sorted(set(stat_of))
+
+    # -- world protocol -------------------------------------------------------------
+
+    @property
+    def n_agents(self) -> int:
+        """Rows of this world: one per team (what a Group of controllers runs on)."""
+        return self.n_teams
+
+    @property
+    def agents(self) -> np.ndarray:
+        """Rows of the *bottom* world that :meth:`step`'s actions are for."""
+        return self.world.agents if isinstance(self.world, Team) else self.members
+
+    @property
+    def bottom(self) -> object:
+        """The world at the bottom of the team hierarchy (whose agents act)."""
+        return self.world.bottom if isinstance(self.world, Team) else self.world
+
+    def __repr__(self) -> str:
+        return (f"<Team: {self.n_teams} team(s) of {list(self.sizes)} members; "
+                f"commands {[c.name for c in self.commands]}>")
+
+    # -- running --------------------------------------------------------------------
+
+    def reset(self, seed: int | np.random.Generator | None = None) -> None:
+        """No command yet (members idle); ``seed`` fixes the members' random streams
+        (each issue draws fresh ones from it)."""
+        self._rng = np.random.default_rng(seed)
+        m = len(self.members)
+        for rt in self._runtimes:
+            if rt is not None:
+                rt.reset(agent_keys(self._rng, m))
+        #: the command each team runs (index into ``commands``), -1 before the first
+        self.current = np.full(self.n_teams, -1, dtype=np.int64)
+        #: how many times each team has been issued each command
+        self.issued = np.zeros((self.n_teams, len(self.commands)), dtype=np.int64)
+        self._last = np.full(self.n_teams, self.idle, dtype=np.int64)
+        self._rows: np.ndarray | None = None
+        if isinstance(self.world, Team):
+            self.world.reset(self._rng)
+
+    def member_done(self) -> np.ndarray:
+        """(members,) bool: whose current command behavior has raised done."""
+        out = np.zeros(len(self.members), dtype=bool)
+        mc = self.current[self.team_of]
+        for k in np.unique(mc).tolist():
+            rt = self._runtimes[k] if k >= 0 else None
+            if rt is not None:
+                who = mc == k
+                out[who] = rt.done[0][who]
+        return out
+
+    def member_rows(self, obs: np.ndarray) -> np.ndarray:
+        """The members' observation rows (of the member world) from the bottom
+        world's observations; a lower Team observes here."""
+        if isinstance(self.world, Team):
+            rows = self.world.observe(obs)
+        else:
+            rows = np.asarray(obs)
+        return rows if self._all_rows else rows[self.members]
+
+    def observe(self, obs: np.ndarray) -> np.ndarray:
+        """(n_teams, len(columns)) float64 aggregates, from the bottom world's
+        observations (the world as the last action left it). Call once a tick,
+        before :meth:`step`."""
+        rows = self.member_rows(obs)
+        if rows.ndim != 2 or rows.shape[1] != len(self.member_columns):
+            raise ValueError(
+                f"member observations must have {len(self.member_columns)} columns, "
+                f"got shape {rows.shape}"
+            )
+        self._rows = rows
+        x = rows[:, self._used].astype(np.float64)
+        starts, sizes = self._starts, self.sizes[:, None]
+        mats = np.empty((len(STATS), self.n_teams, x.shape[1]))
+        for s in self._stats_needed:
+            if STATS[s] == "mean":
+                mats[s] = np.add.reduceat(x, starts, axis=0) / sizes
+            elif STATS[s] == "min":
+                mats[s] = np.minimum.reduceat(x, starts, axis=0)
+            elif STATS[s] == "max":
+                mats[s] = np.maximum.reduceat(x, starts, axis=0)
+            else:
+                mats[s] = np.add.reduceat((x > 0).astype(np.float64), starts,
+                                          axis=0) / sizes
+        out = np.empty((self.n_teams, len(self.columns)))
+        out[:, 0] = np.add.reduceat(self.member_done().astype(np.float64),
+                                    starts) / self.sizes
+        out[:, 1:] = mats[self._stat_of, :, self._col_pos].T
+        return out
+
+    def step(self, commands: Sequence[int] | np.ndarray) -> np.ndarray:
+        """Apply one controller action per team (indices into ``actions``) and
+        advance the members one tick. Returns one atomic action per agent of the
+        bottom world listed in :attr:`agents`."""
+        if self._rows is None:
+            raise HFAError("Team.step: call observe(obs) first, once every tick")
+        rows, self._rows = self._rows, None
+        cmd = np.asarray(commands, dtype=np.int64).reshape(-1)
+        if cmd.shape != (self.n_teams,) or cmd.min() < 0 or cmd.max() > self.idle:
+            raise ValueError(
+                f"commands must be {self.n_teams} indices into {list(self.actions)}, "
+                f"got {cmd.tolist()}"
+            )
+        issue = (cmd != self.idle) & (cmd != self._last)
+        self._last = cmd
+        if issue.any():
+            self.current[issue] = cmd[issue]
+            self.issued[np.flatnonzero(issue), cmd[issue]] += 1
+            hit = issue[self.team_of]
+            mc = self.current[self.team_of]
+            for k in np.unique(cmd[issue]).tolist():
+                rt = self._runtimes[k]
+                if rt is not None:
+                    who = np.flatnonzero(hit & (mc == k))
+                    _restart(rt, who, agent_keys(self._rng, len(who)))
+        mc = self.current[self.team_of]
+        out = np.full(len(self.members), self._member_idle, dtype=np.int64)
+        for k in np.unique(mc).tolist():
+            if k < 0:
+                continue
+            whole = bool((mc == k).all())
+            who = None if whole else np.flatnonzero(mc == k)
+            rt = self._runtimes[k]
+            if rt is None:
+                out[slice(None) if who is None else who] = self._atomic[k]
+            elif who is None:
+                out[:] = rt.step(rows)
+            else:
+                out[who] = rt.step(rows, who)
+        if isinstance(self.world, Team):
+            lower = np.full(self.world.n_teams, self.world.idle, dtype=np.int64)
+            lower[self.members] = out
+            return self.world.step(lower)
+        return out
+
+    def runtime(self, command: str) -> VectorRuntime | None:
+        """The members' runtime of a command (None for an atomic command)."""
+        return self._runtimes[self.actions.index(command)]
+
+    def command_names(self) -> list[str | None]:
+        """The command each team runs now (None before its first)."""
+        return [self.commands[k].name if k >= 0 else None for k in self.current.tolist()]
+
+
+# -------------------------------------------------------------------------- runner
+
+
+class TeamRunner:
+    """Runs a controller HFA on every team of ``team`` (one controller agent per
+    team: a :class:`~hfa_marl.groups.Group` over the team world, so
+    ``vectorized=False`` uses the reference :class:`~hfa_marl.runtime.Runner`) and
+    the teams' members under their commands.
+
+    ``act_array(obs)`` takes the bottom world's observations and returns the actions
+    of the agents in ``indices``, like :meth:`Group.act_array`.
+    """
+
+    def __init__(
+        self,
+        controller: HFA | str,
+        team: Team,
+        *,
+        bind: Mapping[str, str] | None = None,
+        stochastic: bool = True,
+        vectorized: bool = True,
+        library: Mapping[str, HFA] | None = None,
+    ):
+        self.team = team
+        self.group = Group(controller, team, bind=bind, stochastic=stochastic,
+                           vectorized=vectorized, library=library)
+        self.controller = self.group.behavior
+        self.reset()
+
+    @property
+    def indices(self) -> np.ndarray:
+        """Rows of the bottom world that ``act_array`` returns actions for."""
+        return self.team.agents
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start the controllers and the members over; ``seed`` fixes both."""
+        team_seed, ctrl_seed = (np.random.default_rng(seed)
+                                .integers(0, 2**63 - 1, size=2).tolist())
+        self.team.reset(team_seed)
+        self.group.reset(ctrl_seed)
+
+    def act_array(self, obs: np.ndarray) -> np.ndarray:
+        """One tick: observe the teams, the controllers choose commands, the members
+        act. Returns actions aligned with :attr:`indices`."""
+        rows = self.team.observe(obs)
+        self.commands = self.group.act_array(rows)
+        return self.team.step(self.commands)
