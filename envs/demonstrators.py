@@ -54,6 +54,20 @@ class GoTo(ScriptedDemonstrator):
         super().__init__(**kw)
         self.target, self.tol, self.arrive = target, 0.75 * turn_rate, arrive
 
+    def acceptable(self, f: Mapping[str, float], state: str, wish: str) -> bool:
+        """While correcting: turning toward A, or going forward roughly at it, is
+        fine; what matters is turning away, stopping early, or never stopping."""
+        a = f[f"angle-to({self.target})"]
+        if wish == "done" or state == "done":
+            return state == wish
+        if state == "forward":
+            return abs(a) < 2 * self.tol
+        if state == "rotate-left":
+            return a > 0.25 * self.tol
+        if state == "rotate-right":
+            return a < -0.25 * self.tol
+        return False
+
     def want(self, f: Mapping[str, float], current: str, done: bool) -> str:
         if f[f"distance-to({self.target})"] < self.arrive:
             return "done"
@@ -552,12 +566,14 @@ def correct_hierarchy(
         lesson = lessons[name]
         lesson.session.use_library(lib)
         trainer = _clean(lesson.demonstrator)
-        if made < corrections:
+        # the budget is shared out evenly, bottom-up, what one leaves passing on
+        share = -(-(corrections - made) // (len(LESSONS) - k + 1))
+        if share > 0:
             made += lesson.correct(
                 np.random.default_rng([seed, 100 + k]),
                 episodes,
                 trainer,
-                corrections - made + len(lesson.session.corrections),
+                share + len(lesson.session.corrections),
                 unlearn=unlearn,
             )
         lib.add(lesson.session.train())
@@ -570,6 +586,7 @@ def _clean(demo: ScriptedDemonstrator) -> ScriptedDemonstrator:
 
     clean = copy.copy(demo)
     clean.error_rate = 0.0
+    clean.correcting = True
     return clean
 
 

@@ -53,6 +53,9 @@ class ScriptedDemonstrator(Demonstrator):
             )
         self.error_rate = error_rate
         self.rng = np.random.default_rng(seed)
+        #: True while watching a learned HFA: press only when what it is about to do
+        #: is not :meth:`acceptable` (a person lets harmless differences go)
+        self.correcting = False
         self.presses = 0
         self.mistakes = 0
 
@@ -60,11 +63,18 @@ class ScriptedDemonstrator(Demonstrator):
     def want(self, features: Mapping[str, float], current: str, done: bool) -> str:
         """The state the demonstrator wants the agent in now."""
 
+    def acceptable(self, features: Mapping[str, float], state: str, wish: str) -> bool:
+        """Whether ``state`` is good enough when the wish is ``wish`` (while
+        correcting). By default only the wish itself is."""
+        return state == wish
+
     def choose(
         self, features: Mapping[str, float], current: str, done: bool
     ) -> str | None:
         wish = self.want(features, current, done)
         if wish == current:
+            return None
+        if self.correcting and self.acceptable(features, current, wish):
             return None
         self.presses += 1
         if self.error_rate and self.rng.random() < self.error_rate:

@@ -513,35 +513,44 @@ class TrainingSession:
         return c
 
     #: neighbourhood of a correction, as a share of each feature's spread
-    radius: float = 0.1
+    radius: float = 0.15
     #: whether corrections unlearn (remove the examples behind the mistake)
     unlearn: bool = True
 
     def culprits(
         self, state: str, f: Sequence[float], done: bool, wrong: str
     ) -> list[Example]:
-        """The examples behind a wrong decision (see :meth:`correct`)."""
+        """The examples behind a wrong decision (see :meth:`correct`): in the same
+        leaf as the corrected features, labelled ``wrong``, and near them on every
+        feature the tree tested on the way to that leaf (features the decision did
+        not look at cannot have caused it)."""
         exs = [e for e in self.examples if e.state == state]
         bad = [e for e in exs if e.next == wrong and not e.correction]
         if not bad or self.features is None:
             return []
-        tree = self._state_tree(state, exs)
         row = [*f, 1.0 if done else 0.0]
-        if tree is not None:
-            leaf = tree.apply_one(row)
-            bad = [e for e in bad if tree.apply_one(e.row()) == leaf]
-        x = np.array([e.row() for e in exs], dtype=np.float64)
-        spread = np.ptp(x, axis=0) if len(x) else np.zeros(len(row))
         kinds = [k.kind.value for k in self.features] + ["categorical"]
+        tree = self._state_tree(state, exs)
+        if tree is not None:
+            leaf, used = _leaf_and_path(tree, row)
+            bad = [e for e in bad if tree.apply_one(e.row()) == leaf]
+        else:  # one class only: the decision looked at nothing, so at everything
+            used = set(range(len(row)))
+        x = np.array([e.row() for e in exs], dtype=np.float64)
+        spread = np.ptp(x, axis=0)
         out = []
         for e in bad:
+            er = e.row()
             near = True
-            for j, (a, b) in enumerate(zip(e.row(), row, strict=True)):
+            for j in sorted(used):
+                a, b = er[j], row[j]
                 if kinds[j] == "categorical":
                     near = a == b
                 elif kinds[j] == "toroidal":
-                    d = abs((a - b + np.pi) % (2 * np.pi) - np.pi)
-                    near = d <= self.radius * np.pi
+                    near = (
+                        abs((a - b + np.pi) % (2 * np.pi) - np.pi)
+                        <= self.radius * np.pi
+                    )
                 else:
                     near = abs(a - b) <= self.radius * max(spread[j], 1e-9)
                 if not near:
@@ -641,6 +650,16 @@ class TrainingSession:
                 transitions.append(Constant(START))
                 continue
             exs = by_state.get(s.name, [])
+            if not exs and s.name == START:
+                # start must go somewhere: where demonstrations went most often
+                entered = [e.next for e in examples if e.next != START]
+                if not entered:
+                    raise HFAError(
+                        f"session {self.name!r}: no examples to train from; "
+                        "demonstrate at least one choice"
+                    )
+                transitions.append(Constant(max(set(entered), key=entered.count)))
+                continue
             if not exs:
                 transitions.append(Constant(s.name))  # never left it: stay put
                 continue
@@ -739,6 +758,23 @@ class TrainingSession:
             description=header.get("description", ""),
             **kwargs,
         )
+
+
+def _leaf_and_path(tree: DecisionTree, row: Sequence[float]) -> tuple[int, set[int]]:
+    """The leaf a row reaches and the features tested on the way."""
+    used: set[int] = set()
+    i = 0
+    kinds = tree.kinds_
+    while tree.node_feature_[i] >= 0:
+        j = int(tree.node_feature_[i])
+        used.add(j)
+        x = float(row[j])
+        if kinds[j] == "toroidal":
+            x = x - 2 * np.pi * np.floor(x / (2 * np.pi))
+            x = 0.0 if x >= 2 * np.pi else x
+        inside = tree.node_lo_[i] <= x < tree.node_hi_[i]
+        i = int(tree.node_inside_[i] if inside else tree.node_outside_[i])
+    return int(tree.node_leaf_[i]), used
 
 
 def read_log(path: Path) -> list[dict]:
