@@ -129,6 +129,7 @@ class TrainingSession:
         self._removed: set[int] = set()
         self._next_id = 0
         self.episode = -1
+        self.tick = 0
         self._episode_open = False
         #: the learned HFA that runs while autonomous (None: demonstrating)
         self.learned: HFA | None = None
@@ -407,6 +408,45 @@ class TrainingSession:
         self._examples.append(ex)
         self._append({"type": "example", **_example_json(ex)})
         return ex
+
+    def record(
+        self,
+        state: str,
+        features: Sequence[float],
+        next_state: str,
+        *,
+        done: bool = False,
+        default: bool = False,
+        tick: int | None = None,
+    ) -> Example | None:
+        """Add one example by hand (imported data, a scripted curriculum); it is
+        logged like any other. Returns None for the done state (nothing to learn)."""
+        names = self.state_names
+        for n in (state, next_state):
+            if n not in names:
+                raise ValidationError(
+                    f"session {self.name!r}: unknown state {n!r}; states: {list(names)}"
+                )
+        if next_state == START and state != DONE_BEHAVIOR:
+            raise ValidationError(f"session {self.name!r}: only done may go to start")
+        if self.features is not None and len(features) != len(self.features):
+            raise ValidationError(
+                f"session {self.name!r}: {len(features)} feature values given, "
+                f"{len(self.features)} selected"
+            )
+        saved = self.tick
+        if tick is not None:
+            self.tick = tick
+        try:
+            return self._record(
+                names.index(state),
+                tuple(float(v) for v in features),
+                done,
+                names.index(next_state),
+                default,
+            )
+        finally:
+            self.tick = saved
 
     def end_episode(self) -> None:
         if self._episode_open:
