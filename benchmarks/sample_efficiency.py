@@ -4,9 +4,10 @@ demonstrations.
 
 For each budget (episodes per behavior, :class:`~hfa_marl.envs.demonstrators.Budget`,
 from tiny to the default ``Budget()``) the curriculum of
-``train_forage_hierarchy`` is run, session by session (go-to, then harvest and
-deposit on the learned go-to, then forage on them), with the scripted demonstrators;
-its examples are counted over the four sessions (``len(session.examples)``). Three
+``train_forage_hierarchy(seed, budget=...)`` is run (``forage_curriculum``, which
+also hands back its lessons: go-to, then harvest and deposit on the learned go-to,
+then forage on them, with the scripted demonstrators); its examples are counted over
+the four sessions (``len(session.examples)``). Three
 learners are then evaluated on the same 20 held-out layouts:
 
 * **hierarchy**: the learned ``forage`` (with its learned children), run by a
@@ -54,7 +55,13 @@ totals). Each layout has its own ``ForagingWorld``; the policies decide for all
 stops being stepped (its yield can no longer change). Because the hand-coded forager
 clears every layout well within 1000 ticks, the 1000-tick ratio saturates at 1.0 for
 anything that finishes; the ratio after 250 ticks (before any layout is cleared)
-shows speed and is printed beside it in brackets.
+shows speed and is printed beside it in brackets. The hand-coded forager is the
+project's baseline (``analysis/evaluate.py`` builds it the same way), with its
+empty-world rule (``no_food_distance``: once no food is left, a partial load is
+deposited). The demonstrated harvest has no such rule (it loads until full), so food
+an agent carries when the last patch empties is never deposited; the script prints
+those stranded units and the hand-coded forager's own yield without the rule, the
+ceiling of any harvest-until-full forager on these layouts.
 
 Target: the hierarchy reaches 95% with at most 200 examples in all.
 
@@ -142,14 +149,19 @@ class _Recorder(TrainingSession):
 
 @dataclass
 class Demonstration:
-    """The four sessions of one curriculum run, their library, and the tick streams."""
+    """One curriculum run: its lessons (each holds its session and demonstrator),
+    the library trained from them, and every demonstrated tick."""
 
     budget: Budget
     seed: int
     error_rate: float
-    sessions: dict[str, TrainingSession]
+    lessons: dict[str, curriculum.Lesson]
     library: Library
     streams: list[Stream]
+
+    @property
+    def sessions(self) -> dict[str, TrainingSession]:
+        return {k: lesson.session for k, lesson in self.lessons.items()}
 
     @property
     def episodes(self) -> int:
@@ -166,31 +178,22 @@ class Demonstration:
 
 def demonstrate(budget: Budget, seed: int = 0, *, error_rate: float = 0.0,
                 config: ForagingConfig | None = None) -> Demonstration:
-    """``train_forage_hierarchy(seed, budget=budget)``, session by session, keeping
-    the sessions and every demonstrated tick."""
-    kw = {"error_rate": error_rate, "config": config}
-    lib = Library()
-    sessions: dict[str, TrainingSession] = {}
+    """The curriculum of ``train_forage_hierarchy(seed, budget=budget)``
+    (``forage_curriculum``), keeping its lessons and every demonstrated tick."""
     with mock.patch.object(curriculum, "TrainingSession", _Recorder):
-        sessions["go-to"] = curriculum.train_go_to(seed, episodes=budget.go_to, **kw)
-        lib.add(sessions["go-to"].train())
-        sessions["harvest"] = curriculum.train_harvest(
-            lib, seed, episodes=budget.harvest, **kw)
-        lib.add(sessions["harvest"].train())
-        sessions["deposit"] = curriculum.train_deposit(
-            lib, seed, episodes=budget.deposit, **kw)
-        lib.add(sessions["deposit"].train())
-        sessions["forage"] = curriculum.train_forage(
-            lib, seed, episodes=budget.forage, **kw)
-        lib.add(sessions["forage"].train())
-    streams = [st for s in sessions.values() for st in s.streams]  # type: ignore[attr-defined]
-    return Demonstration(budget, seed, error_rate, sessions, lib, streams)
+        lib, lessons = curriculum.forage_curriculum(
+            seed, budget=budget, error_rate=error_rate, config=config)
+    streams = [st for lesson in lessons.values()
+               for st in lesson.session.streams]  # type: ignore[attr-defined]
+    return Demonstration(budget, seed, error_rate, dict(lessons), lib, streams)
 
 
 # ------------------------------------------------------------- flat baselines
 
 
-def task_schema(config: ForagingConfig | None = None) -> tuple[tuple[str, ...], tuple[str, ...]]:
+def task_schema(
+    config: ForagingConfig | None = None,
+) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """Columns and their kinds of the task (evaluation) world."""
     w = ForagingWorld(config or ForagingConfig())
     return w.columns, w.column_kinds
@@ -202,8 +205,9 @@ def train_flat_hfa(demo: Demonstration, columns: Sequence[str], kinds: Sequence[
     demonstration's tick streams replayed through a TrainingSession. Returns the HFA,
     the session and the number of ticks whose action the replay did not reproduce
     (``idle`` ticks, which the flat HFA has no state for)."""
-    flat = TrainingSession("flat-forage", list(ATOMIC), list(zip(columns, kinds, strict=True)),
-                           seed=seed, description="flat baseline")
+    features = list(zip(columns, kinds, strict=True))
+    flat = TrainingSession("flat-forage", list(ATOMIC), features, seed=seed,
+                           description="flat baseline")
     missed = 0
     for st in demo.streams:
         flat.start((st.columns, st.actions_table))
@@ -215,7 +219,9 @@ def train_flat_hfa(demo: Demonstration, columns: Sequence[str], kinds: Sequence[
     return flat.train(), flat, missed
 
 
-def bc_data(demo: Demonstration, columns: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+def bc_data(
+    demo: Demonstration, columns: Sequence[str]
+) -> tuple[np.ndarray, np.ndarray]:
     """Every demonstrated tick: the task columns (by name) and the action index in the
     task world's action order."""
     xs, ys = [], []
@@ -269,11 +275,15 @@ class TreePolicy:
 
 
 class HandCodedPolicy:
-    def __init__(self, config: ForagingConfig):
+    """The hand-coded forager; ``empty_world_rule=False`` drops its rule of
+    depositing a partial load once no food is left (harvest until full, as the
+    demonstrated harvest does)."""
+
+    def __init__(self, config: ForagingConfig, empty_world_rule: bool = True):
         w = ForagingWorld(config)
-        self.forager = HandCodedForager(w.columns, w.actions, config.capacity,
-                                        turn_rate=config.turn_rate,
-                                        no_food_distance=w.no_food_distance)
+        self.forager = HandCodedForager(
+            w.columns, w.actions, config.capacity, turn_rate=config.turn_rate,
+            no_food_distance=w.no_food_distance if empty_world_rule else None)
 
     def reset(self, n_agents: int, seed: int) -> None:
         self.forager.reset(n_agents)
@@ -287,10 +297,12 @@ class HandCodedPolicy:
 
 @dataclass
 class Yield:
-    """Food deposited per layout, after ``EARLY`` ticks and at the end."""
+    """Food deposited per layout, after ``EARLY`` ticks and at the end, and food
+    still carried by the agents at the end."""
 
     early: np.ndarray
     final: np.ndarray
+    carried: np.ndarray
 
     def relative(self, base: Yield) -> tuple[float, float]:
         return (float(self.final.sum() / base.final.sum()),
@@ -327,7 +339,8 @@ def evaluate(policy: Policy, layouts: Sequence[int] = EVAL_SEEDS, *,
             if t < early:
                 at_early[:] = got
             break
-    return Yield(at_early, got)
+    carried = np.array([float(w.stored.sum()) for w in worlds])
+    return Yield(at_early, got, carried)
 
 
 # ----------------------------------------------------------------------- run
@@ -344,6 +357,8 @@ class Result:
     flat_missed: int
     #: name -> (relative yield at the end, relative yield after EARLY ticks)
     relative: dict[str, tuple[float, float]]
+    #: name -> food units still carried at the end (never deposited)
+    stranded: dict[str, float]
     seconds: float
 
 
@@ -355,7 +370,7 @@ def run(
     layouts: Sequence[int] = EVAL_SEEDS, n_agents: int = N_AGENTS, ticks: int = TICKS,
     refine: Callable[[Demonstration], Library] | None = None,
     progress: Callable[[str], None] | None = None,
-) -> tuple[list[Result], Yield]:
+) -> tuple[list[Result], dict[str, Yield]]:
     """Demonstrate at every budget, train the three learners from the same
     demonstrations, evaluate them against the hand-coded forager.
 
@@ -373,6 +388,10 @@ def run(
     base = evaluate(HandCodedPolicy(cfg), **ev)
     say(f"hand-coded forager: {base.final.sum():.0f} units in {ticks} ticks, "
         f"{base.early.sum():.0f} after {EARLY}, over {len(layouts)} layouts")
+    no_rule = evaluate(HandCodedPolicy(cfg, empty_world_rule=False), **ev)
+    say(f"hand-coded without its empty-world rule: {no_rule.final.sum():.0f} units "
+        f"({no_rule.final.sum() / base.final.sum():.3f} relative), "
+        f"{no_rule.carried.sum():.0f} stranded")
     results = []
     for b in budgets:
         t0 = time.perf_counter()
@@ -388,15 +407,18 @@ def run(
             "BC plurality": TreePolicy(train_bc(x, y, kinds, stochastic=False,
                                                 seed=seed)),
         }
-        rel = {k: evaluate(p, **ev).relative(base) for k, p in policies.items()}
+        got = {k: evaluate(p, **ev) for k, p in policies.items()}
         r = Result(b, demo.episodes, demo.examples,
                    {k: len(s.examples) for k, s in demo.sessions.items()},
-                   len(y), len(flat_session.examples), missed, rel,
+                   len(y), len(flat_session.examples), missed,
+                   {k: v.relative(base) for k, v in got.items()},
+                   {k: float(v.carried.sum()) for k, v in got.items()},
                    time.perf_counter() - t0)
+        rel = r.relative
         results.append(r)
         say(f"{_budget(b)}: {r.examples} examples, hierarchy "
             f"{rel['hierarchy'][0]:.2f}, {r.seconds:.1f} s")
-    return results, base
+    return results, {"hand-coded": base, "hand-coded, no empty-world rule": no_rule}
 
 
 def _budget(b: Budget) -> str:
@@ -407,38 +429,49 @@ def _cell(v: tuple[float, float]) -> str:
     return f"{v[0]:.2f} ({v[1]:.2f})"
 
 
-def report(results: list[Result], base: Yield) -> bool:
+def report(results: list[Result], refs: dict[str, Yield]) -> bool:
+    base = refs["hand-coded"]
+    ceiling = refs["hand-coded, no empty-world rule"].final.sum() / base.final.sum()
     print(f"\n{'budget g/h/d/f':>14s} {'episodes':>8s} {'examples':>8s} "
           + " ".join(f"{k:>13s}" for k in LEARNERS)
-          + f" {'BC ticks':>8s} {'flat ex.':>8s}")
+          + f" {'stranded':>8s} {'BC ticks':>8s} {'flat ex.':>8s}")
     for r in results:
         print(f"{_budget(r.budget):>14s} {r.episodes:>8d} {r.examples:>8d} "
               + " ".join(f"{_cell(r.relative[k]):>13s}" for k in LEARNERS)
-              + f" {r.bc_ticks:>8d} {r.flat_examples:>8d}")
+              + f" {r.stranded['hierarchy']:>8.0f} {r.bc_ticks:>8d} "
+              f"{r.flat_examples:>8d}")
     print(f"(yield relative to the hand-coded forager after {TICKS} ticks, after "
           f"{EARLY} in brackets; examples = hierarchy's, summed over go-to/harvest/"
-          "deposit/forage; BC ticks = rows BC was fit on; flat ex. = the flat HFA's "
+          "deposit/forage; stranded = units the hierarchy's agents still carried at "
+          "the end; BC ticks = rows BC was fit on; flat ex. = the flat HFA's "
           "examples)")
+    print(f"ceiling of a harvest-until-full forager (the hand-coded one without its "
+          f"empty-world rule): {ceiling:.3f}")
     print("examples per session: " + "; ".join(
-        f"{_budget(r.budget)}: " + ", ".join(f"{k} {v}" for k, v in r.examples_by.items())
+        f"{_budget(r.budget)}: "
+        + ", ".join(f"{k} {v}" for k, v in r.examples_by.items())
         for r in results))
     print("ticks the flat replay could not reproduce (idle ticks; no idle state): "
           + ", ".join(f"{r.flat_missed}/{r.bc_ticks}" for r in results))
 
-    hits = [r for r in results
-            if r.examples <= TARGET_EXAMPLES and r.relative["hierarchy"][0] >= TARGET_YIELD]
+    hits = [r for r in results if r.examples <= TARGET_EXAMPLES
+            and r.relative["hierarchy"][0] >= TARGET_YIELD]
     print()
     if hits:
         r = min(hits, key=lambda r: r.examples)
         print(f"Target (hierarchy >= {TARGET_YIELD:.0%} with <= {TARGET_EXAMPLES} "
               f"examples): met at budget {_budget(r.budget)}, {r.examples} examples, "
-              f"{r.episodes} episodes: {r.relative['hierarchy'][0]:.2f} "
-              f"({r.relative['hierarchy'][1]:.2f} after {EARLY} ticks).")
+              f"{r.episodes} episodes: {r.relative['hierarchy'][0]:.3f} "
+              f"({r.relative['hierarchy'][1]:.3f} after {EARLY} ticks).")
     else:
         within = [r for r in results if r.examples <= TARGET_EXAMPLES]
         print(f"Target (hierarchy >= {TARGET_YIELD:.0%} with <= {TARGET_EXAMPLES} "
               "examples): NOT met.")
         r = max(within, key=lambda r: r.examples) if within else None
+        if r is not None:
+            print(f"The largest budget within {TARGET_EXAMPLES} examples is "
+                  f"{_budget(r.budget)} ({r.examples} examples): hierarchy "
+                  f"{r.relative['hierarchy'][0]:.3f}.")
     if r is not None:
         print(f"At that budget the baselines reach: flat HFA "
               f"{_cell(r.relative['flat HFA'])}, BC stochastic "
@@ -456,7 +489,8 @@ def report(results: list[Result], base: Yield) -> bool:
               + f" | {q.bc_ticks} |")
     print(f"\nYield relative to the hand-coded forager ({base.final.sum():.0f} units), "
           f"{len(EVAL_SEEDS)} held-out layouts x {N_AGENTS} agents, {TICKS} ticks "
-          f"(after {EARLY} ticks in brackets).")
+          f"(after {EARLY} ticks in brackets); a harvest-until-full forager's "
+          f"ceiling is {ceiling:.3f}.")
     return bool(hits)
 
 
@@ -469,9 +503,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"training seed {args.seed}; evaluation: layouts {EVAL_SEEDS[0]}.."
           f"{EVAL_SEEDS[-1]}, {N_AGENTS} agents, {TICKS} ticks, default world\n")
     t0 = time.perf_counter()
-    results, base = run(QUICK_BUDGETS if args.quick else BUDGETS, seed=args.seed,
+    results, refs = run(QUICK_BUDGETS if args.quick else BUDGETS, seed=args.seed,
                         progress=lambda m: print(f"  {m}", flush=True))
-    ok = report(results, base)
+    ok = report(results, refs)
     print(f"\n{time.perf_counter() - t0:.0f} s in all. {_common.machine_line()}")
     return 0 if ok else 1
 

@@ -92,7 +92,8 @@ def run_team_episode(
     actions = np.full(world.n_agents, idle_member, dtype=np.int64)
     commands = np.full(team.n_teams, team.idle, dtype=np.int64)
     ticks = 0
-    for ticks in range(1, max_ticks + 1):
+    while ticks < max_ticks:
+        ticks += 1
         rows = team.observe(obs)
         row = rows[team_index]
         named = dict(zip(team.columns, row.tolist(), strict=True))
@@ -114,7 +115,7 @@ def _loads(rng: np.random.Generator, n: int, capacity: int, lo: float,
            hi: float) -> np.ndarray:
     """Stored food of ``n`` members with a team mean in [lo, hi) x capacity."""
     for _ in range(10_000):
-        stored = rng.integers(0, capacity + 1, size=n)
+        stored = rng.binomial(capacity, rng.uniform(lo, min(hi, 1.0)), size=n)
         if lo * capacity <= stored.mean() < hi * capacity:
             return stored
     raise ValueError(f"cannot draw loads with a mean in [{lo}, {hi}) x {capacity}")
@@ -129,7 +130,8 @@ def train_team_session(
     library's harvest and deposit. Corner cases rotate through the episodes, as a
     person would set them up: the team starts empty; partly loaded but not yet
     mostly full (so that "keep harvesting" is shown close to the recall point); and
-    mostly full (recalled at once)."""
+    mostly full (recalled at once). Without the second case the learned recall
+    point would sit anywhere between empty and mostly full."""
     base = config or ForagingConfig(food_per_patch=100)
     cfg = dataclasses.replace(base, n_agents=n_agents, layout=None,
                               max_cycles=max(base.max_cycles, max_ticks + 1))
@@ -149,7 +151,7 @@ def train_team_session(
         case = k % 3
         setup = None
         if case:
-            lo, hi = ((0.6 * full, full) if case == 1 else (full, 1.0 + 1e-9))
+            lo, hi = (0.9 * full, full) if case == 1 else (full, 1.0 + 1e-9)
             stored = _loads(np.random.default_rng([s, case]), n_agents, cfg.capacity,
                             lo, hi)
 

@@ -147,6 +147,10 @@ class Command:
                 "bindings"
             )
 
+    def __hash__(self) -> int:
+        return hash((self.name, self.behavior_name,
+                     tuple(sorted(self.bindings.items()))))
+
     @property
     def is_hfa(self) -> bool:
         return isinstance(self.behavior, HFA)
@@ -443,7 +447,7 @@ class Team:
         return self.world.bottom if isinstance(self.world, Team) else self.world
 
     def __repr__(self) -> str:
-        return (f"<Team: {self.n_teams} team(s) of {list(self.sizes)} members; "
+        return (f"<Team: {self.n_teams} team(s) of {self.sizes.tolist()} members; "
                 f"commands {[c.name for c in self.commands]}>")
 
     # -- running --------------------------------------------------------------------
@@ -522,7 +526,7 @@ class Team:
         if self._rows is None:
             raise HFAError("Team.step: call observe(obs) first, once every tick")
         rows, self._rows = self._rows, None
-        cmd = np.asarray(commands, dtype=np.int64).reshape(-1)
+        cmd = np.array(commands, dtype=np.int64).reshape(-1)  # a copy: kept as _last
         if cmd.shape != (self.n_teams,) or cmd.min() < 0 or cmd.max() > self.idle:
             raise ValueError(
                 f"commands must be {self.n_teams} indices into {list(self.actions)}, "
@@ -566,7 +570,8 @@ class Team:
 
     def command_names(self) -> list[str | None]:
         """The command each team runs now (None before its first)."""
-        return [self.commands[k].name if k >= 0 else None for k in self.current.tolist()]
+        return [self.commands[k].name if k >= 0 else None
+                for k in self.current.tolist()]
 
 
 # -------------------------------------------------------------------------- runner

@@ -128,12 +128,12 @@ def test_report_tells_the_trainer_what_is_missing():
 
 @pytest.mark.parametrize("unlearn", [False, True])
 def test_correct_hierarchy_runs_and_counts(unlearn):
-    lib, lessons = demos.forage_curriculum(
+    _, lessons = demos.forage_curriculum(
         0, budget=demos.Budget(3, 3, 3, 1), error_rate=0.2
     )
     lib2, made = demos.correct_hierarchy(lessons, 6, unlearn=unlearn, episodes=3)
     assert 0 < made <= 6
     assert sorted(lib2) == ["deposit", "forage", "go-to", "harvest"]
-    kinds = {c.kind for l in lessons.values() for c in l.session.corrections}
+    kinds = {c.kind for les in lessons.values() for c in les.session.corrections}
     if not unlearn:
         assert kinds == {"undersampling"}
