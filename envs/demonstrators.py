@@ -128,25 +128,78 @@ class Forage(ScriptedDemonstrator):
 
 
 class WallFollow(ScriptedDemonstrator):
-    """Counter-clockwise wall following: the wall on the right at a set distance."""
+    """Keep a wall (or an obstacle) on the right: turn left when something is ahead
+    or closing in ahead-right, turn right when the wall falls away, go straight in
+    the open until something is found. Along the arena's walls this runs
+    counter-clockwise; round an obstacle, clockwise."""
 
     choices = ("forward", "rotate-left", "rotate-right")
 
-    def __init__(
-        self, *, near: float = 3.0, far: float = 6.0, front: float = 5.0, **kw
-    ):
+    def __init__(self, *, sensor_range: float = 20.0, front: float = 6.0,
+                 close: float = 4.0, far: float = 8.0, **kw):
         super().__init__(**kw)
-        self.near, self.far, self.front = near, far, front
+        self.range, self.front, self.close, self.far = sensor_range, front, close, far
 
     def want(self, f: Mapping[str, float], current: str, done: bool) -> str:
-        if f["range-ahead"] < self.front:
+        ahead, right, ahead_right = (f["range-ahead"], f["range-right"],
+                                     f["range-ahead-right"])
+        if ahead < self.front or ahead_right < self.close:
             return "rotate-left"
-        right = f["range-right"]
-        if right > self.far:
+        if right >= self.range and ahead_right >= self.range:
+            return "forward"  # nothing in sight: go and find a wall
+        if right > self.far and ahead_right > self.far + 1:
             return "rotate-right"
-        if right < self.near:
-            return "rotate-left"
         return "forward"
+
+
+class Orbit(ScriptedDemonstrator):
+    """Circle the target A at radius ``radius``: counter-clockwise with A on the left
+    (``side=+1``) or clockwise with A on the right (``side=-1``). The wanted bearing
+    of A is 90 degrees to that side, less when farther out, so the agent spirals in
+    onto the circle."""
+
+    choices = ("rotate-left", "rotate-right", "forward")
+
+    def __init__(self, target: str, side: int, *, radius: float = 8.0,
+                 turn_rate: float = math.pi / 8, **kw):
+        super().__init__(**kw)
+        self.target, self.side, self.radius = target, side, radius
+        self.tol = 0.75 * turn_rate
+
+    def want(self, f: Mapping[str, float], current: str, done: bool) -> str:
+        d = f[f"distance-to({self.target})"]
+        a = f[f"angle-to({self.target})"]
+        bearing = np.clip(math.pi / 2 - 0.15 * (d - self.radius), math.pi / 6,
+                          5 * math.pi / 6)
+        err = (a - self.side * bearing + math.pi) % (2 * math.pi) - math.pi
+        if err > self.tol:
+            return "rotate-left"
+        if err < -self.tol:
+            return "rotate-right"
+        return "forward"
+
+
+class FigureEight(ScriptedDemonstrator):
+    """Circle A counter-clockwise until B is dead ahead, then circle B clockwise until
+    A is dead ahead, and so on: the crossing tangents draw an eight."""
+
+    choices = ("orbit-left", "orbit-right")
+
+    def __init__(self, a: str, b: str, *, radius: float = 8.0, **kw):
+        super().__init__(**kw)
+        self.a, self.b, self.radius = a, b, radius
+
+    def want(self, f: Mapping[str, float], current: str, done: bool) -> str:
+        near = 1.6 * self.radius
+        if current == "orbit-left":
+            if abs(f[f"angle-to({self.b})"]) < 0.2 and f[f"distance-to({self.a})"] < near:
+                return "orbit-right"
+            return current
+        if current == "orbit-right":
+            if abs(f[f"angle-to({self.a})"]) < 0.2 and f[f"distance-to({self.b})"] < near:
+                return "orbit-left"
+            return current
+        return "orbit-left"
 
 
 # ---------------------------------------------------------------------- episodes
@@ -194,10 +247,8 @@ def run_episode(
                 and len(session.corrections) >= max_corrections
             ):
                 return None
-            current = (
-                session.upcoming if session.upcoming is not None else session.current
-            )
-            return demonstrator.choose(named, current, done)
+            return demonstrator.choose(named, session.current, done,
+                                       upcoming=session.upcoming)
 
         actions[agent] = session.act(row, choice)
         obs, _, term, trunc = world.step(actions)
@@ -474,6 +525,111 @@ def forage_lesson(
     return Lesson(session, Forage(error_rate=error_rate, seed=seed), episodes)
 
 
+def wall_follow_lesson(*, error_rate: float = 0.0, seed: int = 0,
+                       config: ForagingConfig | None = None, log_dir=None,
+                       obstacle: bool = False) -> Lesson:
+    """wall-follow (counter-clockwise along the arena's walls) or, with ``obstacle``,
+    circumnavigate (clockwise round one obstacle); features: the range sensors ahead,
+    ahead-right and right. The agent starts near the wall (or obstacle) most times,
+    anywhere else sometimes."""
+    cfg = dataclasses.replace(_one_agent(config), n_food_patches=0, n_waypoints=0)
+    name = "circumnavigate" if obstacle else "wall-follow"
+    session = TrainingSession(
+        name, ["forward", "rotate-left", "rotate-right"],
+        ["range-ahead", "range-ahead-right", "range-right"],
+        description=("Go round an obstacle, keeping it on the right." if obstacle else
+                     "Follow the walls counter-clockwise, keeping them on the right."),
+        log=_log(log_dir, name),
+    )
+    size = cfg.arena_size
+
+    def episodes(rng: np.random.Generator, n: int) -> list[Episode]:
+        out = []
+        for s in _seeds(rng, n):
+            r = np.random.default_rng(s)
+            if obstacle:
+                c = r.uniform(0.35, 0.65, 2) * size
+                rad = float(r.uniform(6, 12))
+                ang = float(r.uniform(-math.pi, math.pi))
+                gap = rad + float(r.uniform(2, 8))
+                pos = c + gap * np.array([math.cos(ang), math.sin(ang)])
+                heading = ang - math.pi / 2 + float(r.normal(0, 0.4))
+                lay = Layout(station=(0.05 * size, 0.05 * size),
+                             obstacles=((float(c[0]), float(c[1]), rad),),
+                             agents={"positions": (tuple(pos),),
+                                     "headings": (heading,)})
+            else:
+                pos = r.uniform(0.1, 0.9, 2) * size
+                heading = float(r.uniform(-math.pi, math.pi))
+                lay = Layout(station=(0.5 * size, 0.5 * size),
+                             agents={"positions": (tuple(pos),),
+                                     "headings": (heading,)})
+            world = ForagingWorld(dataclasses.replace(cfg, layout=lay))
+            out.append(Episode(world, s, None, None, 500, False, None))
+        return out
+
+    demo = WallFollow(sensor_range=cfg.sensor_range, error_rate=error_rate, seed=seed)
+    return Lesson(session, demo, episodes)
+
+
+def orbit_lesson(side: int, *, error_rate: float = 0.0, seed: int = 0,
+                 config: ForagingConfig | None = None, log_dir=None) -> Lesson:
+    """orbit-left(A) / orbit-right(A): circle A at a fixed radius, counter-clockwise
+    or clockwise; features distance-to(A) and angle-to(A)."""
+    cfg = dataclasses.replace(_one_agent(config), n_food_patches=0, n_waypoints=1)
+    world = ForagingWorld(cfg)
+    name = "orbit-left" if side > 0 else "orbit-right"
+    session = TrainingSession(
+        name, ["rotate-left", "rotate-right", "forward"],
+        ["distance-to(A)", "angle-to(A)"], parameters=["A"],
+        description=f"Circle A {'counter-clockwise' if side > 0 else 'clockwise'}.",
+        log=_log(log_dir, name),
+    )
+
+    def episodes(rng: np.random.Generator, n: int) -> list[Episode]:
+        # short episodes from everywhere: the approach from every bearing matters
+        # more than many laps of the circle
+        return [Episode(world, s, {"A": "waypoint-1"}, None, 100, False, None)
+                for s in _seeds(rng, n)]
+
+    demo = Orbit("waypoint-1", side, turn_rate=cfg.turn_rate, error_rate=error_rate,
+                 seed=seed)
+    return Lesson(session, demo, episodes)
+
+
+def figure_eight_lesson(library: Mapping[str, HFA], *, error_rate: float = 0.0,
+                        seed: int = 0, config: ForagingConfig | None = None,
+                        log_dir=None) -> Lesson:
+    """figure-eight(A, B): orbit-left bound to A and orbit-right bound to B, switched
+    when the other target is dead ahead; features distance and angle to both."""
+    cfg = _one_agent(config)
+    session = TrainingSession(
+        "figure-eight", [("orbit-left", {"A": "A"}), ("orbit-right", {"A": "B"})],
+        ["distance-to(A)", "angle-to(A)", "distance-to(B)", "angle-to(B)"],
+        parameters=["A", "B"], library=library,
+        description="Trace a figure eight round A and B.",
+        log=_log(log_dir, "figure-eight"),
+    )
+    size = cfg.arena_size
+
+    def episodes(rng: np.random.Generator, n: int) -> list[Episode]:
+        out = []
+        for s in _seeds(rng, n):
+            r = np.random.default_rng(s)
+            mid = r.uniform(0.4, 0.6, 2) * size
+            ang = float(r.uniform(-math.pi, math.pi))
+            half = float(r.uniform(12, 18)) * np.array([math.cos(ang), math.sin(ang)])
+            lay = Layout(station=(0.05 * size, 0.05 * size), waypoints={
+                "waypoint-1": tuple(mid - half), "waypoint-2": tuple(mid + half)})
+            world = ForagingWorld(dataclasses.replace(cfg, layout=lay))
+            out.append(Episode(world, s, {"A": "waypoint-1", "B": "waypoint-2"}, None,
+                               700, False, None))
+        return out
+
+    demo = FigureEight("waypoint-1", "waypoint-2", error_rate=error_rate, seed=seed)
+    return Lesson(session, demo, episodes)
+
+
 def train_go_to(seed: int = 0, *, episodes: int = 10, **kw) -> TrainingSession:
     return go_to_lesson(seed=seed, **kw).teach(
         np.random.default_rng([seed, 1]), episodes
@@ -590,8 +746,37 @@ def _clean(demo: ScriptedDemonstrator) -> ScriptedDemonstrator:
     return clean
 
 
+def train_navigation(seed: int = 0, *, episodes: int = 8,
+                     progress: Callable[[str], None] | None = None) -> Library:
+    """wall-follow, circumnavigate, orbit-left, orbit-right and figure-eight."""
+    say = progress or (lambda _msg: None)
+    lib = Library()
+    steps = [
+        ("wall-follow", lambda: wall_follow_lesson(seed=seed)),
+        ("circumnavigate", lambda: wall_follow_lesson(seed=seed, obstacle=True)),
+        ("orbit-left", lambda: orbit_lesson(+1, seed=seed)),
+        ("orbit-right", lambda: orbit_lesson(-1, seed=seed)),
+        ("figure-eight", lambda: figure_eight_lesson(lib, seed=seed)),
+    ]
+    for k, (name, make) in enumerate(steps, 10):
+        say(name)
+        n = 3 * episodes if name.startswith("orbit") else episodes
+        lesson = make()
+        lesson.teach(np.random.default_rng([seed, k]), n)
+        if name == "figure-eight":
+            # demonstrations only show where to switch, never where to keep circling
+            # near A (a default is recorded only on entry): the trainer watches the
+            # learned eight and corrects it, as the paper's trainers did
+            # (plain corrections: these demonstrations had no mistakes to unlearn)
+            lesson.correct(np.random.default_rng([seed, k, 1]), episodes,
+                           _clean(lesson.demonstrator), 40, unlearn=False)
+        lib.add(lesson.session.train())
+    return lib
+
+
 #: The shipped library's behaviors, in training order.
-SHIPPED = ("go-to", "harvest", "deposit", "forage")
+SHIPPED = ("go-to", "harvest", "deposit", "forage", "forage-team", "wall-follow",
+           "circumnavigate", "orbit-left", "orbit-right", "figure-eight")
 
 
 def build_library(
@@ -603,7 +788,14 @@ def build_library(
     """Train every shipped behavior from its scripted demonstrator, deterministically
     from ``seed``, and save the library to ``out`` (default: the repository's or the
     installed package's ``library/`` folder)."""
+    from hfa_marl.envs.coach import train_team_controller
+
+    say = progress or (lambda _msg: None)
     lib = train_forage_hierarchy(seed, progress=progress)
+    say("forage-team")
+    lib.add(train_team_controller(lib, seed))
+    for b in train_navigation(seed, progress=progress).values():
+        lib.add(b)
     target = Path(out) if out is not None else default_library_path()
     lib.save(target)
     return lib

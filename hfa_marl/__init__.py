@@ -6,6 +6,7 @@ and atomic behaviors. The foraging testbed is :mod:`hfa_marl.envs`; batch evalua
 and plots are :mod:`hfa_marl.analysis`.
 """
 
+from hfa_marl.controllers import Command, Team, TeamRunner
 from hfa_marl.errors import (
     GroundingError,
     HFAError,
@@ -37,6 +38,7 @@ __version__ = "0.1.0"
 __all__ = [
     "DONE",
     "HFA",
+    "Command",
     "Constant",
     "DecisionTree",
     "Example",
@@ -51,6 +53,8 @@ __all__ = [
     "NotFittedError",
     "Runner",
     "State",
+    "Team",
+    "TeamRunner",
     "TrainingSession",
     "Transition",
     "Tree",

@@ -227,6 +227,7 @@ def _validate(lib: Any) -> int:
     import numpy as np
 
     from hfa_marl.envs.world import ForagingWorld
+    from hfa_marl.errors import GroundingError
     from hfa_marl.groups import Group
 
     problems = 0
@@ -237,7 +238,15 @@ def _validate(lib: Any) -> int:
         how = f" (with {pairs})" if bind else ""
         try:
             world = ForagingWorld(n_agents=4, max_cycles=20)
-            group = Group(h, world, bind=bind)
+            try:
+                group: Any = Group(h, world, bind=bind)
+            except GroundingError:
+                # a controller: its actions are commands to a team of members
+                from hfa_marl.controllers import Team, TeamRunner
+
+                group = TeamRunner(h, Team.for_controller(h, world, lib), bind=bind,
+                                   library=lib)
+                how = " (as a team controller)"
             obs = world.reset(0)
             group.reset(0)
             for _ in range(20):

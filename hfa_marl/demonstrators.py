@@ -25,10 +25,12 @@ class Demonstrator(ABC):
 
     @abstractmethod
     def choose(
-        self, features: Mapping[str, float], current: str, done: bool
+        self, features: Mapping[str, float], current: str, done: bool,
+        upcoming: str | None = None,
     ) -> str | None:
         """``features``: every world column by name; ``current``: the state the agent
-        is in; ``done``: the done flag its current child raised (False if atomic)."""
+        is in; ``done``: the done flag its current child raised (False if atomic);
+        ``upcoming``: while a learned HFA runs, the state it is about to go to."""
 
     def reset(self) -> None:  # noqa: B027 - optional hook
         """A new episode begins."""
@@ -69,12 +71,15 @@ class ScriptedDemonstrator(Demonstrator):
         return state == wish
 
     def choose(
-        self, features: Mapping[str, float], current: str, done: bool
+        self, features: Mapping[str, float], current: str, done: bool,
+        upcoming: str | None = None,
     ) -> str | None:
         wish = self.want(features, current, done)
-        if wish == current:
+        # watching a learned HFA, judge what it is about to do
+        target = current if upcoming is None else upcoming
+        if wish == target:
             return None
-        if self.correcting and self.acceptable(features, current, wish):
+        if self.correcting and self.acceptable(features, target, wish):
             return None
         self.presses += 1
         if self.error_rate and self.rng.random() < self.error_rate:
@@ -95,7 +100,8 @@ class KeyboardDemonstrator(Demonstrator):
         self.pending.append(state)
 
     def choose(
-        self, features: Mapping[str, float], current: str, done: bool
+        self, features: Mapping[str, float], current: str, done: bool,
+        upcoming: str | None = None,
     ) -> str | None:
         return self.pending.popleft() if self.pending else None
 

@@ -554,6 +554,8 @@ class TrainingSession:
 
     #: neighbourhood of a correction, as a share of each feature's spread
     radius: float = 0.15
+    #: neighbourhood on the features the wrong decision did not test (None: any)
+    radius_elsewhere: float | None = None
     #: whether corrections unlearn (remove the examples behind the mistake)
     unlearn: bool = True
 
@@ -582,17 +584,20 @@ class TrainingSession:
         for e in bad:
             er = e.row()
             near = True
-            for j in sorted(used):
+            for j in range(len(row)):
+                if j in used:
+                    r = self.radius
+                elif self.radius_elsewhere is None:
+                    continue  # the decision did not look at it: it cannot be the cause
+                else:
+                    r = self.radius_elsewhere
                 a, b = er[j], row[j]
                 if kinds[j] == "categorical":
                     near = a == b
                 elif kinds[j] == "toroidal":
-                    near = (
-                        abs((a - b + np.pi) % (2 * np.pi) - np.pi)
-                        <= self.radius * np.pi
-                    )
+                    near = abs((a - b + np.pi) % (2 * np.pi) - np.pi) <= r * np.pi
                 else:
-                    near = abs(a - b) <= self.radius * max(spread[j], 1e-9)
+                    near = abs(a - b) <= r * max(spread[j], 1e-9)
                 if not near:
                     break
             if near:
