@@ -54,9 +54,12 @@ __all__ = [
 ]
 
 HAND_CODED = "hand-coded"
+#: the hand-coded forager that also deposits a partial load once no food is left
+#: (the paper's harvest, and so the learned one, has no such rule)
+HAND_CODED_ENDGAME = "hand-coded-endgame"
 RANDOM = "random"
 #: Behaviors that are not in any library: the scripted baselines.
-BASELINES = (HAND_CODED, RANDOM)
+BASELINES = (HAND_CODED, HAND_CODED_ENDGAME, RANDOM)
 
 Behavior = str | HFA
 
@@ -129,10 +132,10 @@ def run_episode(ep: Episode) -> dict[str, Any]:
                           max_cycles=ep.ticks)
     cfg = world.config
     act: Callable[[np.ndarray], np.ndarray]
-    if ep.kind == HAND_CODED:
+    if ep.kind in (HAND_CODED, HAND_CODED_ENDGAME):
+        endgame = world.no_food_distance if ep.kind == HAND_CODED_ENDGAME else None
         forager = HandCodedForager(world.columns, world.actions, capacity=cfg.capacity,
-                                   turn_rate=cfg.turn_rate,
-                                   no_food_distance=world.no_food_distance)
+                                   turn_rate=cfg.turn_rate, no_food_distance=endgame)
         forager.reset(ep.n_agents)
         act = forager.act
     elif ep.kind == RANDOM:

@@ -13,13 +13,19 @@ over the foraging world, decisions plus world:
   agent) on 1,000 agents, in lockstep with the vectorized one on the *same*
   observations every tick (their actions are checked equal, tick for tick);
 * MAgent2's ``battle_v4`` with random actions at 12,800 agents, the outside anchor,
-  with the setup of ``benchmarks/env.py`` (imported from it, unchanged).
+  set up as ``benchmarks/env.py`` does (map 400, ``max_cycles=10**6``, random actions
+  pre-drawn, the action dict built inside the timed step).
 
-Every figure is the median of several timed blocks after a warm-up of a few hundred
-ticks (long enough for agents to spread over harvest, deposit and their go-to
-children, so the per-state grouping of the vectorized runtime does its real work);
-the spread of the blocks is printed beside it. A cProfile of 20 ticks at 100,000
-agents shows the hot path.
+The machine is shared, and its speed drifts over a run by more than any block-to-block
+noise, so the benchmarks are *interleaved*: each is set up and warmed up first (a
+few hundred ticks, long enough for agents to spread over harvest, deposit and their
+go-to children, so the per-state grouping of the vectorized runtime does its real
+work; half as many at 100,000 agents), then the timed blocks run round-robin, one
+block of each in turn. Ratios between benchmarks are so measured under the same
+load; every figure is the median of its blocks, with their spread beside it. A fixed
+numpy and Python workload is timed at the start and the end as a yardstick of the
+machine's speed at the time. A cProfile of 20 ticks at 100,000 agents shows the hot
+path.
 
 Targets: vectorized >= 50x the reference per agent (decisions only, and end to end);
 dict API end to end >= 2x MAgent2's random-action rate; batched core end to end
@@ -47,6 +53,7 @@ import numpy as np
 from hfa_marl.envs import ForagingWorld, foraging_v0
 from hfa_marl.groups import Group
 from hfa_marl.library import load_library
+from hfa_marl.model import HFA
 
 # Patches hold 10**6 units so they never run dry during a run: an empty patch drops
 # out of the nearest-food search, and once the world is empty every agent sits in
@@ -57,54 +64,68 @@ SEED = 0
 
 
 def _state_mix(group: Group, sample: int = 2_000) -> str:
-    """Share of (a sample of) agents in each active path, e.g. forage/harvest/go-to."""
+    """Share of (a sample of) agents in each active path, root first."""
     agents = group.agents[:: max(1, len(group.agents) // sample)]
     mix = Counter("/".join(group.paths(a)) for a in agents)
     return ", ".join(f"{k} {v / len(agents):.0%}" for k, v in mix.most_common())
 
 
-def bench_core(hfa, n: int, warmup: int, ticks: int, n_blocks: int) -> dict:
-    """Vectorized group on the batched core: per-tick seconds (median of blocks),
+class Core:
+    """A vectorized group on the batched core; a block times ``ticks`` ticks,
     split into decisions and world."""
-    world = ForagingWorld(n_agents=n, **WORLD_KW)
-    obs = world.reset(SEED)
-    group = Group(hfa, world)
-    group.reset(SEED)
-    for _ in range(warmup):
-        obs = world.step(group.act_array(obs))[0]
-    totals, dec, env = [], 0.0, 0.0
-    for _ in range(n_blocks):
+
+    def __init__(self, hfa: HFA, n: int, warmup: int, ticks: int):
+        self.n, self.ticks = n, ticks
+        self.world = ForagingWorld(n_agents=n, **WORLD_KW)
+        self.obs = self.world.reset(SEED)
+        self.group = Group(hfa, self.world)
+        self.group.reset(SEED)
+        for _ in range(warmup):
+            self.obs = self.world.step(self.group.act_array(self.obs))[0]
+        self.total: list[float] = []
+        self.decide: list[float] = []
+        self.step: list[float] = []
+
+    def block(self) -> None:
+        group, world, obs = self.group, self.world, self.obs
+        dec = stp = 0.0
         t0 = time.perf_counter()
-        for _ in range(ticks):
+        for _ in range(self.ticks):
             a = time.perf_counter()
             act = group.act_array(obs)
             b = time.perf_counter()
             obs = world.step(act)[0]
             c = time.perf_counter()
             dec += b - a
-            env += c - b
-        totals.append((time.perf_counter() - t0) / ticks)
-    tick = statistics.median(totals)
-    share = dec / (dec + env)
-    return {
-        "n": n, "tick": tick, "decide": tick * share, "world": tick * (1 - share),
-        "spread": _common.spread(totals), "world_obj": world, "group": group,
-        "obs": obs, "deposited": world.food_ledger()["deposited"],
-    }
+            stp += c - b
+        self.total.append((time.perf_counter() - t0) / self.ticks)
+        self.decide.append(dec / self.ticks)
+        self.step.append(stp / self.ticks)
+        self.obs = obs
+
+    @property
+    def tick(self) -> float:
+        return statistics.median(self.total)
 
 
-def bench_dict(hfa, n: int, warmup: int, ticks: int, n_blocks: int) -> dict:
-    """Vectorized group through the PettingZoo dict API, end to end."""
-    env = foraging_v0.parallel_env(n_agents=n, **WORLD_KW)
-    obs, _ = env.reset(seed=SEED)
-    group = Group(hfa, env)
-    group.reset(SEED)
-    for _ in range(warmup):
-        obs, *_ = env.step(group.act(obs))
-    totals, dec, stp = [], 0.0, 0.0
-    for _ in range(n_blocks):
+class DictAPI(Core):
+    """The same through the PettingZoo dict API, end to end."""
+
+    def __init__(self, hfa: HFA, n: int, warmup: int, ticks: int):
+        self.n, self.ticks = n, ticks
+        self.env = foraging_v0.parallel_env(n_agents=n, **WORLD_KW)
+        self.obs, _ = self.env.reset(seed=SEED)
+        self.group = Group(hfa, self.env)
+        self.group.reset(SEED)
+        for _ in range(warmup):
+            self.obs = self.env.step(self.group.act(self.obs))[0]
+        self.total, self.decide, self.step = [], [], []
+
+    def block(self) -> None:
+        group, env, obs = self.group, self.env, self.obs
+        dec = stp = 0.0
         t0 = time.perf_counter()
-        for _ in range(ticks):
+        for _ in range(self.ticks):
             a = time.perf_counter()
             actions = group.act(obs)
             b = time.perf_counter()
@@ -112,67 +133,124 @@ def bench_dict(hfa, n: int, warmup: int, ticks: int, n_blocks: int) -> dict:
             c = time.perf_counter()
             dec += b - a
             stp += c - b
-        totals.append((time.perf_counter() - t0) / ticks)
-    tick = statistics.median(totals)
-    share = dec / (dec + stp)
-    return {"n": len(env.agents), "tick": tick, "decide": tick * share,
-            "world": tick * (1 - share), "spread": _common.spread(totals)}
+        self.total.append((time.perf_counter() - t0) / self.ticks)
+        self.decide.append(dec / self.ticks)
+        self.step.append(stp / self.ticks)
+        self.obs = obs
 
 
-def bench_reference(hfa, n: int, warmup: int, ticks: int, n_blocks: int) -> dict:
-    """Reference and vectorized groups in lockstep on one world (the world is
-    stepped with the vectorized actions; both see the same observations), so both
-    decide on identical inputs and state mixes. End to end = decisions + the world
-    step of the same ticks."""
-    world = ForagingWorld(n_agents=n, **WORLD_KW)
-    obs = world.reset(SEED)
-    vec = Group(hfa, world)
-    ref = Group(hfa, world, vectorized=False)
-    vec.reset(SEED)
-    ref.reset(SEED)
-    mismatched = 0
-    for _ in range(warmup):
-        a_vec = vec.act_array(obs)
-        mismatched += int((ref.act_array(obs) != a_vec).sum())
-        obs = world.step(a_vec)[0]
-    t_vec, t_ref, t_world = [], [], []
-    for _ in range(n_blocks):
+class Lockstep:
+    """Reference and vectorized groups on one world, stepped with the vectorized
+    actions: both decide on identical observations and state mixes every tick.
+    End to end = decisions + the world step of the same ticks."""
+
+    def __init__(self, hfa: HFA, n: int, warmup: int, ticks: int):
+        self.n, self.ticks = n, ticks
+        self.world = ForagingWorld(n_agents=n, **WORLD_KW)
+        self.obs = self.world.reset(SEED)
+        self.vec = Group(hfa, self.world)
+        self.ref = Group(hfa, self.world, vectorized=False)
+        self.vec.reset(SEED)
+        self.ref.reset(SEED)
+        self.mismatched = 0
+        self.compared = 0
+        for _ in range(warmup):
+            self._tick()
+        self.t_vec: list[float] = []
+        self.t_ref: list[float] = []
+        self.t_world: list[float] = []
+
+    def _tick(self) -> tuple[float, float, float]:
+        a = time.perf_counter()
+        a_vec = self.vec.act_array(self.obs)
+        b = time.perf_counter()
+        a_ref = self.ref.act_array(self.obs)
+        c = time.perf_counter()
+        self.obs = self.world.step(a_vec)[0]
+        d = time.perf_counter()
+        self.mismatched += int((a_ref != a_vec).sum())
+        self.compared += self.n
+        return b - a, c - b, d - c
+
+    def block(self) -> None:
         sv = sr = sw = 0.0
-        for _ in range(ticks):
-            a = time.perf_counter()
-            a_vec = vec.act_array(obs)
-            b = time.perf_counter()
-            a_ref = ref.act_array(obs)
-            c = time.perf_counter()
-            obs = world.step(a_vec)[0]
-            d = time.perf_counter()
-            sv, sr, sw = sv + b - a, sr + c - b, sw + d - c
-            mismatched += int((a_ref != a_vec).sum())
-        t_vec.append(sv / ticks)
-        t_ref.append(sr / ticks)
-        t_world.append(sw / ticks)
-    return {
-        "n": n, "vec": statistics.median(t_vec), "ref": statistics.median(t_ref),
-        "world": statistics.median(t_world), "ref_spread": _common.spread(t_ref),
-        "vec_spread": _common.spread(t_vec), "mismatched": mismatched,
-        "compared": n * (warmup + ticks * n_blocks),
-    }
+        for _ in range(self.ticks):
+            v, r, w = self._tick()
+            sv, sr, sw = sv + v, sr + r, sw + w
+        self.t_vec.append(sv / self.ticks)
+        self.t_ref.append(sr / self.ticks)
+        self.t_world.append(sw / self.ticks)
 
 
-def profile(core: dict, ticks: int = 20, top: int = 12) -> str:
-    world, group, obs = core["world_obj"], core["group"], core["obs"]
+class MAgent:
+    """battle_v4 with random actions, as in ``benchmarks/env.py``'s bench_magent."""
+
+    def __init__(self, n_agents: int, ticks: int, n_blocks: int, seed: int = SEED):
+        from magent2.environments import battle_v4
+
+        self.map_size = round(5 * np.sqrt(n_agents / 2))
+        self.env = battle_v4.parallel_env(map_size=self.map_size, max_cycles=10**6)
+        self.env.reset(seed=seed)
+        self.n0 = len(self.env.agents)
+        n_actions = self.env.action_space(self.env.agents[0]).n
+        self.draws = np.random.default_rng(seed).integers(
+            0, n_actions, size=(ticks * n_blocks + 3, self.n0))
+        self.k, self.ticks = 0, ticks
+        for _ in range(3):  # warm-up, as benchmarks/env.py
+            self._step()
+        self.rates: list[float] = []
+
+    def _step(self) -> int:
+        agents = self.env.agents
+        row = self.draws[self.k, : len(agents)].tolist()
+        self.env.step(dict(zip(agents, row, strict=True)))
+        self.k += 1
+        return len(agents)
+
+    def block(self) -> None:
+        done = 0
+        t0 = time.perf_counter()
+        for _ in range(self.ticks):
+            done += self._step()
+        self.rates.append(done / (time.perf_counter() - t0))
+
+    @property
+    def rate(self) -> float:
+        return statistics.median(self.rates)
+
+
+def profile(core: Core, ticks: int = 20, top: int = 12) -> str:
+    world, group = core.world, core.group
 
     def run(obs: np.ndarray) -> None:
         for _ in range(ticks):
             obs = world.step(group.act_array(obs))[0]
 
     prof = cProfile.Profile()
-    prof.runcall(run, obs)
+    prof.runcall(run, core.obs)
     out = io.StringIO()
     stats = pstats.Stats(prof, stream=out).strip_dirs().sort_stats("tottime")
     stats.print_stats(top)
     text = out.getvalue()
     return text[text.index("   ncalls"):].rstrip() if "   ncalls" in text else text
+
+
+def yardstick() -> str:
+    """A fixed workload: numpy (sin of 10**6 float32, 20 times) and pure Python
+    (a 10**6-step loop), in ms, best of 3."""
+    x = np.linspace(0, 1, 10**6, dtype=np.float32)
+    best_np = best_py = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(20):
+            np.sin(x)
+        t1 = time.perf_counter()
+        s = 0
+        for i in range(10**6):
+            s += i
+        t2 = time.perf_counter()
+        best_np, best_py = min(best_np, t1 - t0), min(best_py, t2 - t1)
+    return f"yardstick: numpy {best_np * 1e3:.0f} ms, python {best_py * 1e3:.0f} ms"
 
 
 def met(ok: bool) -> str:
@@ -188,65 +266,82 @@ def main(argv: list[str] | None = None) -> int:
     nb = 3 if q else 7
 
     print(_common.machine_line())
+    print(yardstick())
     print(f"forage from the shipped library, stochastic leaves; world: foraging_v0 "
-          f"defaults + {WORLD_KW}; seed {SEED}; warm-up {warm} ticks, median of "
-          f"{nb} timed blocks (block spread min/max vs median in brackets)\n")
+          f"defaults + {WORLD_KW}; seed {SEED}; warm-up {warm} ticks ({warm // 2} at "
+          f"100,000 agents); {nb} timed "
+          "blocks of each benchmark, interleaved round-robin; figures are medians "
+          "(block spread, min/max vs median, in brackets)\n")
     hfa = load_library()["forage"]
 
-    # -- batched core, growth with n ----------------------------------------------
-    core = {}
-    for n, ticks in ((1_000, 60 if q else 300), (10_000, 20 if q else 100),
-                     (100_000, 4 if q else 30)):
-        core[n] = bench_core(hfa, n, warm if n < 100_000 else warm // 2, ticks, nb)
-    base = core[1_000]["tick"] / 1_000
+    # -- set up and warm up everything, then time in turns ---------------------------
+    core = {
+        1_000: Core(hfa, 1_000, warm, 60 if q else 200),
+        10_000: Core(hfa, 10_000, warm, 10 if q else 40),
+        100_000: Core(hfa, 100_000, warm // 2, 3 if q else 12),
+    }
+    d = DictAPI(hfa, 10_000, warm, 5 if q else 25)
+    lock = Lockstep(hfa, 1_000, 20 if q else warm, 3 if q else 15)
+    benches: list = [*core.values(), d, lock]
+    magent = None
+    if importlib.util.find_spec("magent2") is None:
+        print("MAgent2 is NOT installed (pip install magent2): no anchor.\n")
+    else:
+        try:
+            magent = MAgent(12_800, 5 if q else 12, nb)
+            benches.append(magent)
+        except (ImportError, OSError) as err:  # installed but unusable here
+            print(f"MAgent2 is installed but could not run ({err}): no anchor.\n")
+    for _ in range(nb):
+        for b in benches:
+            b.block()
+
+    # -- batched core ------------------------------------------------------------
+    base = core[1_000].tick / 1_000
     print("Batched core (ForagingWorld + group.act_array), end to end:")
     print(f"{'agents':>8s} {'ms/tick':>9s} {'decide':>8s} {'world':>8s} "
           f"{'agent-ticks/s':>14s} {'cost/agent vs 1k':>17s} {'tick x per 10x n':>17s}"
           "  blocks")
     prev = None
     for n, r in core.items():
-        grow = "" if prev is None else f"{r['tick'] / prev:.1f}x"
-        prev = r["tick"]
-        print(f"{n:>8,d} {r['tick'] * 1e3:>9.2f} {r['decide'] * 1e3:>8.2f} "
-              f"{r['world'] * 1e3:>8.2f} {n / r['tick']:>14,.0f} "
-              f"{r['tick'] / n / base:>16.2f}x {grow:>17s}  [{r['spread']}]")
+        grow = "" if prev is None else f"{r.tick / prev:.1f}x"
+        prev = r.tick
+        print(f"{n:>8,d} {r.tick * 1e3:>9.2f} "
+              f"{statistics.median(r.decide) * 1e3:>8.2f} "
+              f"{statistics.median(r.step) * 1e3:>8.2f} {n / r.tick:>14,.0f} "
+              f"{r.tick / n / base:>16.2f}x {grow:>17s}  [{_common.spread(r.total)}]")
     r100 = core[100_000]
-    print("state mix at 100,000 agents after warm-up + timing (sampled): "
-          f"{_state_mix(r100['group'])}")
-    print(f"food deposited at 100,000 agents so far: {r100['deposited']:,d} units\n")
+    print("state mix at 100,000 agents after the timed blocks (sampled): "
+          f"{_state_mix(r100.group)}")
+    print(f"food deposited at 100,000 agents so far: "
+          f"{r100.world.food_ledger()['deposited']:,d} units\n")
 
     # -- dict API ----------------------------------------------------------------
-    d = bench_dict(hfa, 10_000, warm, 10 if q else 60, nb)
     print("PettingZoo dict API (group.act(obs) -> env.step(actions)), end to end:")
-    print(f"  {d['n']:,d} agents: {d['tick'] * 1e3:.2f} ms/tick (decide "
-          f"{d['decide'] * 1e3:.2f}, env.step {d['world'] * 1e3:.2f}) = "
-          f"{d['n'] / d['tick']:,.0f} agent-steps/s  [{d['spread']}]\n")
+    print(f"  {d.n:,d} agents: {d.tick * 1e3:.2f} ms/tick (decide "
+          f"{statistics.median(d.decide) * 1e3:.2f}, env.step "
+          f"{statistics.median(d.step) * 1e3:.2f}) = {d.n / d.tick:,.0f} "
+          f"agent-steps/s  [{_common.spread(d.total)}]\n")
 
     # -- reference ---------------------------------------------------------------
-    ref = bench_reference(hfa, 1_000, 20 if q else warm, 3 if q else 10, nb)
-    e2e_ref = ref["ref"] + ref["world"]
+    t_ref = statistics.median(lock.t_ref)
+    t_vec = statistics.median(lock.t_vec)
+    t_world = statistics.median(lock.t_world)
     print("Reference runtime (vectorized=False) vs vectorized, 1,000 agents, lockstep "
           "on the same observations:")
-    print(f"  reference decisions {ref['ref'] * 1e3:.2f} ms/tick "
-          f"[{ref['ref_spread']}], "
-          f"vectorized {ref['vec'] * 1e3:.3f} ms/tick [{ref['vec_spread']}], world "
-          f"step {ref['world'] * 1e3:.3f} ms/tick")
-    print(f"  actions differing: {ref['mismatched']} of {ref['compared']:,d} "
+    print(f"  reference decisions {t_ref * 1e3:.2f} ms/tick "
+          f"[{_common.spread(lock.t_ref)}], vectorized {t_vec * 1e3:.3f} ms/tick "
+          f"[{_common.spread(lock.t_vec)}], world step {t_world * 1e3:.3f} ms/tick")
+    print(f"  actions differing: {lock.mismatched} of {lock.compared:,d} "
           "agent-ticks compared\n")
 
     # -- MAgent2 -----------------------------------------------------------------
-    magent = None
-    if importlib.util.find_spec("magent2") is None:
-        print("MAgent2 is NOT installed (pip install magent2): no anchor.\n")
-    else:
-        try:
-            env_bench = _common.load_env_benchmark()
-            magent, n0, map_size = env_bench.bench_magent(12_800, 10 if q else 40)
-            print(f"MAgent2 battle_v4, random actions, map {map_size}, {n0:,d} agents "
-                  f"(OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}): "
-                  f"{magent:,.0f} agent-steps/s\n")
-        except (ImportError, OSError) as err:
-            print(f"MAgent2 is installed but could not run ({err}): no anchor.\n")
+    if magent is not None:
+        print(f"MAgent2 battle_v4, random actions, map {magent.map_size}, "
+              f"{magent.n0:,d} agents (OMP_NUM_THREADS="
+              f"{os.environ.get('OMP_NUM_THREADS', 'unset')}, as magent2 sets it "
+              f"when unset): {magent.rate:,.0f} agent-steps/s  "
+              f"[{_common.spread(magent.rates)}]\n")
 
     # -- profile -----------------------------------------------------------------
     print("## Hot path: cProfile of 20 ticks at 100,000 agents (act_array + "
@@ -259,18 +354,19 @@ def main(argv: list[str] | None = None) -> int:
     # The reference costs the same per agent at any n (one Python Runner each), so
     # its per-agent cost at 1,000 agents is set against the vectorized per-agent
     # cost at each size; the target is judged at 100,000 agents, where batching is
-    # meant to pay. The 1,000-agent row is the same-n, same-observations lockstep.
-    ref_dec = ref["ref"] / ref["n"]
-    ref_e2e = (ref["ref"] + ref["world"]) / ref["n"]
+    # meant to pay. The lockstep row is the same-n, same-observations comparison.
+    ref_dec = t_ref / lock.n
+    ref_e2e = (t_ref + t_world) / lock.n
     print("Vectorized vs reference, cost per agent (reference: 1,000 agents, "
           f"{ref_dec * 1e6:.1f} us decisions, {ref_e2e * 1e6:.1f} us end to end):")
     print(f"{'vectorized at':>15s} {'decisions only':>15s} {'end to end':>11s}")
-    lock_dec = ref["ref"] / ref["vec"]
-    lock_e2e = (ref["ref"] + ref["world"]) / (ref["vec"] + ref["world"])
+    lock_dec = t_ref / t_vec
+    lock_e2e = (t_ref + t_world) / (t_vec + t_world)
     print(f"{'1,000 lockstep':>15s} {lock_dec:>14.0f}x {lock_e2e:>10.0f}x")
     speedup = {}
     for n, r in core.items():
-        speedup[n] = (ref_dec / (r["decide"] / n), ref_e2e / (r["tick"] / n))
+        speedup[n] = (ref_dec / (statistics.median(r.decide) / n),
+                      ref_e2e / (r.tick / n))
         print(f"{n:>15,d} {speedup[n][0]:>14.0f}x {speedup[n][1]:>10.0f}x")
     speed_dec, speed_e2e = speedup[100_000]
     ok &= speed_dec >= 50 and speed_e2e >= 50
@@ -282,15 +378,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  vectorized (100,000 agents) / reference (1,000), per agent, end to end "
           f"(decisions + world): {speed_e2e:.0f}x (>= 50x: {met(speed_e2e >= 50)}); "
           f"at the same 1,000 agents: {lock_e2e:.0f}x")
-    rate_dict = d["n"] / d["tick"]
+    rate_dict = d.n / d.tick
     if magent is not None:
-        ratio = rate_dict / magent
+        ratio = rate_dict / magent.rate
         ok &= ratio >= 2
         print(f"  dict API end to end at 10,000 agents / MAgent2 random at 12,800: "
               f"{ratio:.2f}x (>= 2x: {met(ratio >= 2)})")
     else:
         print("  dict API / MAgent2: not measured (MAgent2 missing)")
-    rate_100k = 100_000 / r100["tick"]
+    rate_100k = 100_000 / r100.tick
     ok &= rate_100k >= 3e6
     print(f"  batched core end to end at 100,000 agents: {rate_100k / 1e6:.2f} M "
           f"agent-ticks/s = {rate_100k / 3e6:.2f}x the 3 M target "
@@ -303,19 +399,21 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---:|---:|---:|")
     for n, r in core.items():
         print(f"| batched core, `group.act_array` + `world.step` | {n:,d} | "
-              f"{r['tick'] * 1e3:.2f} | {n / r['tick']:,.0f} | "
-              f"{r['tick'] / n / base:.2f}x |")
-    print(f"| PettingZoo dict API, `group.act` + `env.step` | {d['n']:,d} | "
-          f"{d['tick'] * 1e3:.2f} | {rate_dict:,.0f} | |")
-    print(f"| reference runtime (`vectorized=False`) + `world.step` | 1,000 | "
-          f"{e2e_ref * 1e3:.2f} | {1_000 / e2e_ref:,.0f} | |")
+              f"{r.tick * 1e3:.2f} | {n / r.tick:,.0f} | {r.tick / n / base:.2f}x |")
+    print(f"| PettingZoo dict API, `group.act` + `env.step` | {d.n:,d} | "
+          f"{d.tick * 1e3:.2f} | {rate_dict:,.0f} | |")
+    e2e_ref = t_ref + t_world
+    print(f"| reference runtime (`vectorized=False`) + `world.step` | {lock.n:,d} | "
+          f"{e2e_ref * 1e3:.2f} | {lock.n / e2e_ref:,.0f} | |")
     if magent is not None:
-        print(f"| MAgent2 `battle_v4`, random actions (anchor) | {n0:,d} | "
-              f"{n0 / magent * 1e3:.2f} | {magent:,.0f} | |")
+        print(f"| MAgent2 `battle_v4`, random actions (anchor) | {magent.n0:,d} | "
+              f"{magent.n0 / magent.rate * 1e3:.2f} | {magent.rate:,.0f} | |")
     print()
     print(f"Vectorized (100,000 agents) vs reference (1,000), per agent: "
           f"{speed_dec:.0f}x on decisions, {speed_e2e:.0f}x end to end (same 1,000 "
-          f"agents: {lock_dec:.0f}x, {lock_e2e:.0f}x). {_common.machine_line()}")
+          f"agents: {lock_dec:.0f}x, {lock_e2e:.0f}x).")
+    print(yardstick())
+    print(_common.machine_line())
     return 0 if ok else 1
 
 

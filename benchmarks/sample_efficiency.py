@@ -100,16 +100,17 @@ EARLY = 250  # second checkpoint: before the hand-coded forager clears any layou
 ATOMIC = ("forward", "rotate-left", "rotate-right", "load-food", "unload-food")
 TARGET_YIELD, TARGET_EXAMPLES = 0.95, 200
 
-#: From tiny to the default Budget() (go_to, harvest, deposit, forage episodes).
+#: From tiny to the default Budget() (go_to, harvest, deposit, forage episodes); five
+#: budgets keep the run within about three minutes on a shared two-core machine (the
+#: 20 x 1000 ticks of every evaluation, one world step per layout, dominate).
 BUDGETS = (
     Budget(go_to=1, harvest=1, deposit=1, forage=1),
-    Budget(go_to=2, harvest=2, deposit=1, forage=1),
     Budget(go_to=3, harvest=3, deposit=2, forage=1),
     Budget(go_to=5, harvest=4, deposit=3, forage=1),
     Budget(go_to=7, harvest=6, deposit=4, forage=2),
     Budget(),
 )
-QUICK_BUDGETS = (BUDGETS[0], BUDGETS[3], BUDGETS[-1])
+QUICK_BUDGETS = (BUDGETS[0], BUDGETS[2], BUDGETS[-1])
 
 
 # ------------------------------------------------------------- demonstrations
@@ -242,12 +243,19 @@ def train_bc(x: np.ndarray, y: np.ndarray, kinds: Sequence[str], *, stochastic: 
 
 
 class Policy(Protocol):
+    #: True when actions are a fixed function of the current observation (no
+    #: memory, no randomness): then a world whose state stops changing is frozen
+    #: for good, and :func:`evaluate` stops stepping it.
+    memoryless: bool
+
     def reset(self, n_agents: int, seed: int) -> None: ...
     def act(self, obs: np.ndarray) -> np.ndarray: ...
 
 
 class GroupPolicy:
     """An HFA run by a vectorized Group over all evaluation agents at once."""
+
+    memoryless = False
 
     def __init__(self, hfa: HFA, stochastic: bool = True):
         self.hfa, self.stochastic = hfa, stochastic
@@ -266,6 +274,7 @@ class TreePolicy:
 
     def __init__(self, tree: DecisionTree):
         self.tree = tree
+        self.memoryless = not tree.stochastic
 
     def reset(self, n_agents: int, seed: int) -> None:
         self.tree.rng_ = np.random.default_rng(seed)
@@ -278,6 +287,8 @@ class HandCodedPolicy:
     """The hand-coded forager; ``empty_world_rule=False`` drops its rule of
     depositing a partial load once no food is left (harvest until full, as the
     demonstrated harvest does)."""
+
+    memoryless = False  # its harvest/deposit mode is memory
 
     def __init__(self, config: ForagingConfig, empty_world_rule: bool = True):
         w = ForagingWorld(config)
@@ -312,7 +323,10 @@ class Yield:
 def evaluate(policy: Policy, layouts: Sequence[int] = EVAL_SEEDS, *,
              n_agents: int = N_AGENTS, ticks: int = TICKS, early: int = EARLY,
              config: ForagingConfig | None = None, seed: int = 0) -> Yield:
-    """Run ``policy`` on every layout (one world each, all decided in one batch)."""
+    """Run ``policy`` on every layout (one world each, all decided in one batch).
+
+    A world stops being stepped once its yield cannot change: all its food is
+    deposited, or (for a memoryless policy) its state did not change in a tick."""
     cfg = dataclasses.replace(config or ForagingConfig(), n_agents=n_agents,
                               max_cycles=max(ticks, 1))
     worlds = [ForagingWorld(cfg) for _ in layouts]
@@ -321,17 +335,25 @@ def evaluate(policy: Policy, layouts: Sequence[int] = EVAL_SEEDS, *,
     got = np.zeros(len(worlds))
     at_early = np.zeros(len(worlds))
     live = list(range(len(worlds)))
+    before = [_state(w) for w in worlds] if policy.memoryless else []
     for t in range(1, ticks + 1):
         act = policy.act(obs)
         still = []
         for i in live:
             sl = slice(i * n_agents, (i + 1) * n_agents)
-            o, r, *_ = worlds[i].step(act[sl])
+            w = worlds[i]
+            o, r, *_ = w.step(act[sl])
             obs[sl] = o
             got[i] += float(r.sum())
-            w = worlds[i]
-            if w.patch_amounts.sum() or w.stored.sum():
-                still.append(i)  # else: every unit deposited, the yield is final
+            if not (w.patch_amounts.sum() or w.stored.sum()):
+                continue  # every unit deposited: the yield is final
+            if policy.memoryless:
+                now = _state(w)
+                if all(np.array_equal(a, b) for a, b in zip(now, before[i],
+                                                             strict=True)):
+                    continue  # same state, same actions, forever
+                before[i] = now
+            still.append(i)
         live = still
         if t == early:
             at_early[:] = got
@@ -341,6 +363,12 @@ def evaluate(policy: Policy, layouts: Sequence[int] = EVAL_SEEDS, *,
             break
     carried = np.array([float(w.stored.sum()) for w in worlds])
     return Yield(at_early, got, carried)
+
+
+def _state(w: ForagingWorld) -> tuple[np.ndarray, ...]:
+    """Everything that changes in a world with ``regrowth`` 0."""
+    return (w.positions.copy(), w.headings.copy(), w.stored.copy(),
+            w.patch_amounts.copy())
 
 
 # ----------------------------------------------------------------------- run
@@ -376,9 +404,11 @@ def run(
 
     ``error_rate`` goes to every scripted demonstrator (wrong key presses, corrected
     on later ticks, as a person would). ``refine(demo)``, if given, returns the
-    library to evaluate instead of ``demo.library`` (a place for corrections while
-    the learned HFA runs, or unlearning, on ``demo.sessions``); the flat baselines
-    are always trained from ``demo.streams``.
+    library to evaluate instead of ``demo.library``: the place for corrections while
+    the learned HFA runs, or unlearning, on ``demo.lessons``, e.g.
+    ``refine=lambda d: curriculum.correct_hierarchy(d.lessons, 40, unlearn=True)[0]``.
+    The flat baselines are always trained from ``demo.streams`` (the demonstration
+    as first recorded, mistakes included).
     """
     say = progress or (lambda _msg: None)
     cfg = ForagingConfig()
@@ -417,7 +447,7 @@ def run(
         rel = r.relative
         results.append(r)
         say(f"{_budget(b)}: {r.examples} examples, hierarchy "
-            f"{rel['hierarchy'][0]:.2f}, {r.seconds:.1f} s")
+            f"{rel['hierarchy'][0]:.3f}, {r.seconds:.1f} s")
     return results, {"hand-coded": base, "hand-coded, no empty-world rule": no_rule}
 
 
@@ -426,7 +456,7 @@ def _budget(b: Budget) -> str:
 
 
 def _cell(v: tuple[float, float]) -> str:
-    return f"{v[0]:.2f} ({v[1]:.2f})"
+    return f"{v[0]:.3f} ({v[1]:.2f})"
 
 
 def report(results: list[Result], refs: dict[str, Yield]) -> bool:

@@ -135,14 +135,24 @@ class WallFollow(ScriptedDemonstrator):
 
     choices = ("forward", "rotate-left", "rotate-right")
 
-    def __init__(self, *, sensor_range: float = 20.0, front: float = 6.0,
-                 close: float = 4.0, far: float = 8.0, **kw):
+    def __init__(
+        self,
+        *,
+        sensor_range: float = 20.0,
+        front: float = 6.0,
+        close: float = 4.0,
+        far: float = 8.0,
+        **kw,
+    ):
         super().__init__(**kw)
         self.range, self.front, self.close, self.far = sensor_range, front, close, far
 
     def want(self, f: Mapping[str, float], current: str, done: bool) -> str:
-        ahead, right, ahead_right = (f["range-ahead"], f["range-right"],
-                                     f["range-ahead-right"])
+        ahead, right, ahead_right = (
+            f["range-ahead"],
+            f["range-right"],
+            f["range-ahead-right"],
+        )
         if ahead < self.front or ahead_right < self.close:
             return "rotate-left"
         if right >= self.range and ahead_right >= self.range:
@@ -160,8 +170,15 @@ class Orbit(ScriptedDemonstrator):
 
     choices = ("rotate-left", "rotate-right", "forward")
 
-    def __init__(self, target: str, side: int, *, radius: float = 8.0,
-                 turn_rate: float = math.pi / 8, **kw):
+    def __init__(
+        self,
+        target: str,
+        side: int,
+        *,
+        radius: float = 8.0,
+        turn_rate: float = math.pi / 8,
+        **kw,
+    ):
         super().__init__(**kw)
         self.target, self.side, self.radius = target, side, radius
         self.tol = 0.75 * turn_rate
@@ -169,8 +186,9 @@ class Orbit(ScriptedDemonstrator):
     def want(self, f: Mapping[str, float], current: str, done: bool) -> str:
         d = f[f"distance-to({self.target})"]
         a = f[f"angle-to({self.target})"]
-        bearing = np.clip(math.pi / 2 - 0.15 * (d - self.radius), math.pi / 6,
-                          5 * math.pi / 6)
+        bearing = np.clip(
+            math.pi / 2 - 0.15 * (d - self.radius), math.pi / 6, 5 * math.pi / 6
+        )
         err = (a - self.side * bearing + math.pi) % (2 * math.pi) - math.pi
         if err > self.tol:
             return "rotate-left"
@@ -192,11 +210,17 @@ class FigureEight(ScriptedDemonstrator):
     def want(self, f: Mapping[str, float], current: str, done: bool) -> str:
         near = 1.6 * self.radius
         if current == "orbit-left":
-            if abs(f[f"angle-to({self.b})"]) < 0.2 and f[f"distance-to({self.a})"] < near:
+            if (
+                abs(f[f"angle-to({self.b})"]) < 0.2
+                and f[f"distance-to({self.a})"] < near
+            ):
                 return "orbit-right"
             return current
         if current == "orbit-right":
-            if abs(f[f"angle-to({self.a})"]) < 0.2 and f[f"distance-to({self.b})"] < near:
+            if (
+                abs(f[f"angle-to({self.a})"]) < 0.2
+                and f[f"distance-to({self.b})"] < near
+            ):
                 return "orbit-left"
             return current
         return "orbit-left"
@@ -247,8 +271,9 @@ def run_episode(
                 and len(session.corrections) >= max_corrections
             ):
                 return None
-            return demonstrator.choose(named, session.current, done,
-                                       upcoming=session.upcoming)
+            return demonstrator.choose(
+                named, session.current, done, upcoming=session.upcoming
+            )
 
         actions[agent] = session.act(row, choice)
         obs, _, term, trunc = world.step(actions)
@@ -525,9 +550,14 @@ def forage_lesson(
     return Lesson(session, Forage(error_rate=error_rate, seed=seed), episodes)
 
 
-def wall_follow_lesson(*, error_rate: float = 0.0, seed: int = 0,
-                       config: ForagingConfig | None = None, log_dir=None,
-                       obstacle: bool = False) -> Lesson:
+def wall_follow_lesson(
+    *,
+    error_rate: float = 0.0,
+    seed: int = 0,
+    config: ForagingConfig | None = None,
+    log_dir=None,
+    obstacle: bool = False,
+) -> Lesson:
     """wall-follow (counter-clockwise along the arena's walls) or, with ``obstacle``,
     circumnavigate (clockwise round one obstacle); features: the range sensors ahead,
     ahead-right and right. The agent starts near the wall (or obstacle) most times,
@@ -535,10 +565,14 @@ def wall_follow_lesson(*, error_rate: float = 0.0, seed: int = 0,
     cfg = dataclasses.replace(_one_agent(config), n_food_patches=0, n_waypoints=0)
     name = "circumnavigate" if obstacle else "wall-follow"
     session = TrainingSession(
-        name, ["forward", "rotate-left", "rotate-right"],
+        name,
+        ["forward", "rotate-left", "rotate-right"],
         ["range-ahead", "range-ahead-right", "range-right"],
-        description=("Go round an obstacle, keeping it on the right." if obstacle else
-                     "Follow the walls counter-clockwise, keeping them on the right."),
+        description=(
+            "Go round an obstacle, keeping it on the right."
+            if obstacle
+            else "Follow the walls counter-clockwise, keeping them on the right."
+        ),
         log=_log(log_dir, name),
     )
     size = cfg.arena_size
@@ -554,16 +588,18 @@ def wall_follow_lesson(*, error_rate: float = 0.0, seed: int = 0,
                 gap = rad + float(r.uniform(2, 8))
                 pos = c + gap * np.array([math.cos(ang), math.sin(ang)])
                 heading = ang - math.pi / 2 + float(r.normal(0, 0.4))
-                lay = Layout(station=(0.05 * size, 0.05 * size),
-                             obstacles=((float(c[0]), float(c[1]), rad),),
-                             agents={"positions": (tuple(pos),),
-                                     "headings": (heading,)})
+                lay = Layout(
+                    station=(0.05 * size, 0.05 * size),
+                    obstacles=((float(c[0]), float(c[1]), rad),),
+                    agents={"positions": (tuple(pos),), "headings": (heading,)},
+                )
             else:
                 pos = r.uniform(0.1, 0.9, 2) * size
                 heading = float(r.uniform(-math.pi, math.pi))
-                lay = Layout(station=(0.5 * size, 0.5 * size),
-                             agents={"positions": (tuple(pos),),
-                                     "headings": (heading,)})
+                lay = Layout(
+                    station=(0.5 * size, 0.5 * size),
+                    agents={"positions": (tuple(pos),), "headings": (heading,)},
+                )
             world = ForagingWorld(dataclasses.replace(cfg, layout=lay))
             out.append(Episode(world, s, None, None, 500, False, None))
         return out
@@ -572,16 +608,24 @@ def wall_follow_lesson(*, error_rate: float = 0.0, seed: int = 0,
     return Lesson(session, demo, episodes)
 
 
-def orbit_lesson(side: int, *, error_rate: float = 0.0, seed: int = 0,
-                 config: ForagingConfig | None = None, log_dir=None) -> Lesson:
+def orbit_lesson(
+    side: int,
+    *,
+    error_rate: float = 0.0,
+    seed: int = 0,
+    config: ForagingConfig | None = None,
+    log_dir=None,
+) -> Lesson:
     """orbit-left(A) / orbit-right(A): circle A at a fixed radius, counter-clockwise
     or clockwise; features distance-to(A) and angle-to(A)."""
     cfg = dataclasses.replace(_one_agent(config), n_food_patches=0, n_waypoints=1)
     world = ForagingWorld(cfg)
     name = "orbit-left" if side > 0 else "orbit-right"
     session = TrainingSession(
-        name, ["rotate-left", "rotate-right", "forward"],
-        ["distance-to(A)", "angle-to(A)"], parameters=["A"],
+        name,
+        ["rotate-left", "rotate-right", "forward"],
+        ["distance-to(A)", "angle-to(A)"],
+        parameters=["A"],
         description=f"Circle A {'counter-clockwise' if side > 0 else 'clockwise'}.",
         log=_log(log_dir, name),
     )
@@ -589,24 +633,34 @@ def orbit_lesson(side: int, *, error_rate: float = 0.0, seed: int = 0,
     def episodes(rng: np.random.Generator, n: int) -> list[Episode]:
         # short episodes from everywhere: the approach from every bearing matters
         # more than many laps of the circle
-        return [Episode(world, s, {"A": "waypoint-1"}, None, 100, False, None)
-                for s in _seeds(rng, n)]
+        return [
+            Episode(world, s, {"A": "waypoint-1"}, None, 100, False, None)
+            for s in _seeds(rng, n)
+        ]
 
-    demo = Orbit("waypoint-1", side, turn_rate=cfg.turn_rate, error_rate=error_rate,
-                 seed=seed)
+    demo = Orbit(
+        "waypoint-1", side, turn_rate=cfg.turn_rate, error_rate=error_rate, seed=seed
+    )
     return Lesson(session, demo, episodes)
 
 
-def figure_eight_lesson(library: Mapping[str, HFA], *, error_rate: float = 0.0,
-                        seed: int = 0, config: ForagingConfig | None = None,
-                        log_dir=None) -> Lesson:
+def figure_eight_lesson(
+    library: Mapping[str, HFA],
+    *,
+    error_rate: float = 0.0,
+    seed: int = 0,
+    config: ForagingConfig | None = None,
+    log_dir=None,
+) -> Lesson:
     """figure-eight(A, B): orbit-left bound to A and orbit-right bound to B, switched
     when the other target is dead ahead; features distance and angle to both."""
     cfg = _one_agent(config)
     session = TrainingSession(
-        "figure-eight", [("orbit-left", {"A": "A"}), ("orbit-right", {"A": "B"})],
+        "figure-eight",
+        [("orbit-left", {"A": "A"}), ("orbit-right", {"A": "B"})],
         ["distance-to(A)", "angle-to(A)", "distance-to(B)", "angle-to(B)"],
-        parameters=["A", "B"], library=library,
+        parameters=["A", "B"],
+        library=library,
         description="Trace a figure eight round A and B.",
         log=_log(log_dir, "figure-eight"),
     )
@@ -619,11 +673,25 @@ def figure_eight_lesson(library: Mapping[str, HFA], *, error_rate: float = 0.0,
             mid = r.uniform(0.4, 0.6, 2) * size
             ang = float(r.uniform(-math.pi, math.pi))
             half = float(r.uniform(12, 18)) * np.array([math.cos(ang), math.sin(ang)])
-            lay = Layout(station=(0.05 * size, 0.05 * size), waypoints={
-                "waypoint-1": tuple(mid - half), "waypoint-2": tuple(mid + half)})
+            lay = Layout(
+                station=(0.05 * size, 0.05 * size),
+                waypoints={
+                    "waypoint-1": tuple(mid - half),
+                    "waypoint-2": tuple(mid + half),
+                },
+            )
             world = ForagingWorld(dataclasses.replace(cfg, layout=lay))
-            out.append(Episode(world, s, {"A": "waypoint-1", "B": "waypoint-2"}, None,
-                               700, False, None))
+            out.append(
+                Episode(
+                    world,
+                    s,
+                    {"A": "waypoint-1", "B": "waypoint-2"},
+                    None,
+                    700,
+                    False,
+                    None,
+                )
+            )
         return out
 
     demo = FigureEight("waypoint-1", "waypoint-2", error_rate=error_rate, seed=seed)
@@ -746,8 +814,9 @@ def _clean(demo: ScriptedDemonstrator) -> ScriptedDemonstrator:
     return clean
 
 
-def train_navigation(seed: int = 0, *, episodes: int = 8,
-                     progress: Callable[[str], None] | None = None) -> Library:
+def train_navigation(
+    seed: int = 0, *, episodes: int = 8, progress: Callable[[str], None] | None = None
+) -> Library:
     """wall-follow, circumnavigate, orbit-left, orbit-right and figure-eight."""
     say = progress or (lambda _msg: None)
     lib = Library()
@@ -768,15 +837,30 @@ def train_navigation(seed: int = 0, *, episodes: int = 8,
             # near A (a default is recorded only on entry): the trainer watches the
             # learned eight and corrects it, as the paper's trainers did
             # (plain corrections: these demonstrations had no mistakes to unlearn)
-            lesson.correct(np.random.default_rng([seed, k, 1]), episodes,
-                           _clean(lesson.demonstrator), 40, unlearn=False)
+            lesson.correct(
+                np.random.default_rng([seed, k, 1]),
+                2 * episodes,
+                _clean(lesson.demonstrator),
+                80,
+                unlearn=False,
+            )
         lib.add(lesson.session.train())
     return lib
 
 
 #: The shipped library's behaviors, in training order.
-SHIPPED = ("go-to", "harvest", "deposit", "forage", "forage-team", "wall-follow",
-           "circumnavigate", "orbit-left", "orbit-right", "figure-eight")
+SHIPPED = (
+    "go-to",
+    "harvest",
+    "deposit",
+    "forage",
+    "forage-team",
+    "wall-follow",
+    "circumnavigate",
+    "orbit-left",
+    "orbit-right",
+    "figure-eight",
+)
 
 
 def build_library(

@@ -305,11 +305,11 @@ def _make_actor(behavior: str, world: Any, args: argparse.Namespace) -> Any:
     from hfa_marl.envs.forager import HandCodedForager, RandomPolicy
     from hfa_marl.groups import Group
 
-    if behavior == "hand-coded":
+    if behavior in ("hand-coded", "hand-coded-endgame"):
         cfg = world.config
+        endgame = world.no_food_distance if behavior == "hand-coded-endgame" else None
         return HandCodedForager(world.columns, world.actions, capacity=cfg.capacity,
-                                turn_rate=cfg.turn_rate,
-                                no_food_distance=world.no_food_distance)
+                                turn_rate=cfg.turn_rate, no_food_distance=endgame)
     if behavior == "random":
         return RandomPolicy(len(world.actions), seed=args.seed)
     return Group(_hfa(behavior, args.library), world, bind=_bindings(args.bind))

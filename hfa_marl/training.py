@@ -610,14 +610,17 @@ class TrainingSession:
         return self._fit([e.row() for e in exs], [e.next for e in exs])
 
     def _with_partners(self, examples: list[Example]) -> list[Example]:
-        """A key press records a pair (the transition and its default): a bad press
-        is removed whole."""
+        """A key press records a pair (the transition and its default). A bad press
+        takes its default with it ("keep doing the wrong thing" is as wrong); a bad
+        default does not take the press that entered its state, which belongs to
+        another state's decision, one nobody corrected."""
         if not examples:
             return []
-        keys = {(e.episode, e.tick) for e in examples}
+        presses = {(e.episode, e.tick, e.next) for e in examples if not e.default}
         out = {e.id: e for e in examples}
         for e in self.examples:
-            if (e.episode, e.tick) in keys and not e.correction:
+            if e.default and not e.correction and \
+                    (e.episode, e.tick, e.state) in presses:
                 out[e.id] = e
         return sorted(out.values(), key=lambda e: e.id)
 

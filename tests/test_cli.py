@@ -91,9 +91,8 @@ def test_missing_and_broken_libraries_are_one_line(tmp_path, capsys):
     not hasattr(__import__("hfa_marl.envs.demonstrators").envs.demonstrators,
                 "build_library"),
     reason="waiting for build_library in hfa_marl.envs.demonstrators")
-def test_library_build(tmp_path, capsys):  # pragma: no cover - until it lands
-    assert main(["library", "build", "--out", str(tmp_path), "-q"]) == 0
-    assert "forage" in load_library(tmp_path)
+# `library build` is exercised by tests/test_training.py, which regenerates the
+# shipped library through this command and compares it with the committed files.
 
 
 # ------------------------------------------------------------------ show, train

@@ -193,7 +193,8 @@ def test_the_controller_trains_from_the_coach(controller, lib):
 
 
 def test_the_controller_round_trips_through_a_library_folder(controller, lib, tmp_path):
-    Library([*lib.values(), controller]).save(tmp_path)
+    others = [h for name, h in lib.items() if name != NAME]  # the shipped one too
+    Library([*others, controller]).save(tmp_path)
     loaded = load_library(tmp_path)
     assert loaded[NAME] == controller
     world = world_of(5)
@@ -249,7 +250,7 @@ def test_controllers_of_controllers(controller, lib):
     world = world_of(6)
     squads = Team(world, ["harvest", "deposit"], teams=[[0, 1, 2], [3, 4, 5]],
                   library=lib)
-    both = Library([*lib.values(), controller])
+    both = Library([*(h for n, h in lib.items() if n != NAME), controller])
     colony = Team(squads, [NAME, "deposit"], library=both)
     assert colony.commands[0].behavior == controller  # a controller behavior
     assert colony.commands[1].behavior == "deposit"  # the squads' own command

@@ -176,9 +176,9 @@ KILLED = textwrap.dedent("""
     from hfa_marl import TrainingSession
 
     class Slow(demos.GoTo):
-        def choose(self, f, current, done):
+        def choose(self, f, current, done, upcoming=None):
             time.sleep(0.002)
-            return super().choose(f, current, done)
+            return super().choose(f, current, done, upcoming)
 
     s = TrainingSession("go-to", ["rotate-left", "rotate-right", "forward"],
                         ["distance-to(A)", "angle-to(A)"], parameters=["A"],
@@ -196,6 +196,7 @@ def test_session_killed_mid_run_resumes_with_nothing_lost(tmp_path):
     try:
         deadline = time.time() + 60
         while time.time() < deadline:
+            assert proc.poll() is None, "the demonstrating subprocess died by itself"
             if log.exists() and log.read_bytes().count(b'"type":"example"') >= 40:
                 break
             time.sleep(0.05)
@@ -226,7 +227,9 @@ def test_session_killed_mid_run_resumes_with_nothing_lost(tmp_path):
 
 
 def test_shipped_library_regenerates_identically(tmp_path):
-    demos.build_library(0, tmp_path)
+    from hfa_marl.cli import main
+
+    assert main(["library", "build", "--out", str(tmp_path), "--seed", "0", "-q"]) == 0
     shipped = REPO / "library"
     names = sorted(p.name for p in shipped.glob("*.json"))
     assert names == sorted(p.name for p in tmp_path.glob("*.json"))

@@ -1,0 +1,367 @@
+"""The interactive trainer, driven headless: synthetic key (and mouse) events sent to
+its figure on the Agg canvas, interleaved with ticks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.backend_bases import KeyEvent, MouseEvent, key_press_handler
+from PIL import Image
+
+from hfa_marl import TrainingSession, load_library
+from hfa_marl.cli import main as cli_main
+from hfa_marl.envs.demonstrators import GoTo, Harvest
+from hfa_marl.envs.world import ForagingWorld
+from hfa_marl.errors import HFAError
+from hfa_marl.trainer import CONTROL_KEYS, Trainer, lesson, main
+
+
+def key(trainer: Trainer, k: str) -> None:
+    """What a key press in the window does: a key_press_event on the canvas."""
+    canvas = trainer.fig.canvas
+    canvas.callbacks.process("key_press_event", KeyEvent("key_press_event", canvas, k))
+
+
+def click(trainer: Trainer, x: float, y: float, button: int = 1) -> None:
+    canvas = trainer.fig.canvas
+    px, py = trainer.ax_world.transData.transform((x, y))
+    event = MouseEvent("button_press_event", canvas, px, py, button=button)
+    canvas.callbacks.process("button_press_event", event)
+
+
+def drive(trainer: Trainer, person, episodes: int, limit: int = 2000) -> int:
+    """A scripted person at the keys: each tick it looks at the world and presses the
+    key of the state it wants when that differs from what the agent does."""
+    keys = {state: k for k, state in trainer.keys.items()}
+    start = trainer.session.episode
+    ticks = 0
+    while trainer.session.episode < start + episodes and ticks < limit:
+        s = trainer.session
+        row = dict(zip(trainer.world.columns, trainer._obs[0].tolist(), strict=True))
+        want = person.want(row, s.current, s.child_done)
+        if s.tick > 0 and want != s.current and not trainer.keyboard.pending:
+            key(trainer, keys[want])
+        trainer.tick()
+        ticks += 1
+    return ticks
+
+
+@pytest.fixture
+def go_to(tmp_path) -> Trainer:
+    return Trainer.from_lesson(lesson("go-to"), out=tmp_path / "lib", seed=0)
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return load_library()
+
+
+def test_key_map_shows_every_state_and_control(go_to):
+    assert go_to.keys == {
+        "1": "rotate-left",
+        "2": "rotate-right",
+        "3": "forward",
+        "4": "done",
+    }
+    text = go_to._keys_text.get_text()
+    for k, state in go_to.keys.items():
+        assert f"{k}     {state}" in text
+    assert all(k in text for k in CONTROL_KEYS)
+    assert go_to.mode == "demonstrating"
+    assert "DEMONSTRATING" in go_to._mode_text.get_text()
+
+
+def test_state_keys_record_examples_with_the_right_states(go_to):
+    s = go_to.session
+    report_before = go_to._report_text.get_text()
+    go_to.tick()  # start costs the first tick
+    key(go_to, "3")
+    assert "forward" in go_to._status_text.get_text()  # queued, shown
+    go_to.tick()
+    assert s.current == "forward"
+    key(go_to, "1")
+    go_to.tick()
+    assert s.current == "rotate-left"
+    assert [(e.state, e.next, e.default) for e in s.examples] == [
+        ("start", "forward", False),
+        ("forward", "forward", True),
+        ("forward", "rotate-left", False),
+        ("rotate-left", "rotate-left", True),
+    ]
+    assert "state     rotate-left" in go_to._status_text.get_text()
+    report = go_to._report_text.get_text()
+    assert report != report_before and report == str(s.report())
+    assert "4 examples" in report
+    widths = [b.get_width() for b in go_to._bars]
+    assert widths == [1, 1, 0, 2]  # start, rotate-left, rotate-right, forward
+
+
+def test_pause_stops_ticking_and_n_steps(go_to):
+    world, s = go_to.world, go_to.session
+    go_to.tick()
+    key(go_to, " ")  # the space bar, as backends name it
+    assert go_to.mode == "paused" and "PAUSED" in go_to._mode_text.get_text()
+    t = (world.t, s.tick)
+    assert go_to.tick() is False and (world.t, s.tick) == t
+    key(go_to, "n")
+    assert (world.t, s.tick) == (t[0] + 1, t[1] + 1)
+    key(go_to, "space")
+    assert go_to.mode == "demonstrating" and go_to.tick() is True
+
+
+def test_e_ends_the_episode_and_replaces_the_agent(go_to):
+    s = go_to.session
+    for _ in range(3):
+        go_to.tick()
+    before = go_to.world.positions[0].copy()
+    key(go_to, "3")  # queued, then dropped with the episode
+    key(go_to, "e")
+    assert s.episode == 1 and s.tick == 0 and go_to.world.t == 0
+    assert s.current == "start" and not go_to.keyboard.pending
+    assert not np.allclose(go_to.world.positions[0], before)
+    assert "agent re-placed" in go_to._message_text.get_text()
+    assert len(go_to._trail) == 1
+
+
+def test_done_ends_the_episode_by_itself(go_to):
+    go_to.tick()
+    key(go_to, "4")
+    for _ in range(3):  # done, then start: the episode is over
+        go_to.tick()
+    assert go_to.session.episode == 1
+
+
+def test_nothing_to_train_or_save_before_a_demonstration(go_to, tmp_path):
+    key(go_to, "t")
+    assert go_to.mode == "demonstrating" and "demonstrate first" in go_to.message
+    key(go_to, "s")
+    assert "nothing to save" in go_to.message and not (tmp_path / "lib").exists()
+    key(go_to, "u")
+    assert go_to.message == "nothing to undo"
+
+
+def test_clicks_place_and_turn_the_agent(go_to):
+    click(go_to, 30.0, 40.0)
+    assert np.allclose(go_to.world.positions[0], (30.0, 40.0), atol=1e-3)
+    click(go_to, 30.0, 90.0, button=3)  # face the click: straight up
+    assert go_to.world.headings[0] == pytest.approx(np.pi / 2, abs=1e-4)
+
+
+def test_t_trains_then_keys_correct_unlearn_and_u_undoes(go_to, tmp_path):
+    """A bad press (rotate-right with A on the left), trained; while autonomous, the
+    trainer corrects the HFA where it repeats the mistake: the bad example is found
+    and removed (noise), and u puts it back."""
+    s, world = go_to.session, go_to.world
+    wp = world.waypoints[0].astype(float)
+    p = np.clip(wp - np.array([20.0, 0.0]), 1, 99)
+    x = np.clip(wp - np.array([0.0, 20.0]), 1, 99)  # A is straight to the left
+    heading = float(np.arctan2(*(wp - p)[::-1]))
+    go_to.tick()
+    go_to.place(position=p, heading=heading)
+    key(go_to, "3")
+    go_to.tick()
+    go_to.place(position=x, heading=0.0)
+    key(go_to, "2")  # the mistake
+    go_to.tick()
+    go_to.place(position=p, heading=heading)
+    key(go_to, "3")
+    go_to.tick()
+    bad = [e for e in s.examples if e.state == "forward" and e.next == "rotate-right"]
+    assert len(bad) == 1
+
+    key(go_to, "t")
+    assert go_to.mode == "autonomous" and s.learned is not None
+    assert "AUTONOMOUS" in go_to._mode_text.get_text()
+    for _ in range(60):  # the HFA sits at x in forward; the trainer keeps saying so
+        go_to.place(position=x, heading=0.0)
+        key(go_to, "3")
+        go_to.tick()
+        if s.corrections:
+            break
+    assert len(s.corrections) == 1
+    c = s.corrections[0]
+    assert (c.state, c.wrong, c.right, c.kind) == (
+        "forward",
+        "rotate-right",
+        "forward",
+        "noise",
+    )
+    assert bad[0].id in {e.id for e in c.removed}
+    message = go_to._message_text.get_text()
+    assert "noise" in message and str(bad[0].id) in message
+    assert "1 corrections" in go_to._report_text.get_text()
+    assert "removed" in go_to.ax_counts.get_title()
+
+    key(go_to, "u")
+    assert s.removed == [] and "restored" in go_to.message
+    assert bad[0].id in {e.id for e in s.examples}
+
+    key(go_to, "d")
+    assert go_to.mode == "demonstrating" and s.learned is None
+    key(go_to, "s")
+    assert "go-to" in load_library(tmp_path / "lib")
+
+
+def test_go_to_demonstrated_at_the_keys_goes_to_its_target(go_to):
+    s = go_to.session
+    drive(go_to, GoTo("waypoint-1", turn_rate=go_to.world.config.turn_rate), 4)
+    assert s.episode == 4 and len(s.examples) > 20
+    key(go_to, "t")
+    start = s.episode
+    reached = 0
+    for _ in range(1000):
+        go_to.tick()
+        if s.episode > start:  # the learned HFA signalled done
+            reached += 1
+            start = s.episode
+            if reached == 3:
+                break
+    assert reached == 3
+    assert s.corrections == []  # no key pressed: nothing corrected
+
+
+def test_harvest_on_the_shipped_go_to_and_saved_with_it(shipped, tmp_path):
+    out = tmp_path / "lib"
+    t = Trainer.from_lesson(lesson("harvest", shipped), out=out, seed=0)
+    assert t.keys == {"1": "go-to", "2": "load-food", "3": "done"}
+    assert "go-to(A=nearest-food)" in t._keys_text.get_text()
+    paths = set()
+    ticks = 0
+    while t.session.episode < 2 and ticks < 2000:
+        ticks += drive(t, Harvest(t.world.config.capacity), 1, limit=1)
+        paths.add(" > ".join(t.path()))
+    assert {"go-to > forward", "load-food"} <= paths
+    assert ("go-to", "load-food") in {(e.state, e.next) for e in t.session.examples}
+    key(t, "s")
+    assert sorted(load_library(out)) == ["go-to", "harvest"]
+    assert load_library(out)["go-to"] == shipped["go-to"]
+    assert f"saved to  {out}" in t._status_text.get_text()
+
+
+def test_the_window_renders_to_a_real_image(go_to, tmp_path):
+    go_to.tick()
+    key(go_to, "3")
+    for _ in range(10):
+        go_to.tick()
+    png = tmp_path / "trainer.png"
+    go_to.fig.savefig(png)
+    image = np.asarray(Image.open(png).convert("RGB"))
+    assert image.shape == (800, 1400, 3)
+    assert image.std() > 20  # drawn, not blank
+
+
+def test_q_quits(go_to):
+    key(go_to, "q")
+    assert not go_to.running and go_to.tick() is False
+    assert go_to.press("3") == "" and not go_to.keyboard.pending
+
+
+def test_a_trainer_on_a_world_with_setup_and_idle_others(tmp_path):
+    world = ForagingWorld(n_agents=3, n_food_patches=2, n_waypoints=1)
+    session = TrainingSession(
+        "go-to",
+        ["rotate-left", "forward"],
+        ["distance-to(A)", "angle-to(A)"],
+        parameters=["A"],
+    )
+    placed = []
+
+    def setup(w: ForagingWorld) -> None:
+        w.place(0, position=(50.0, 50.0))
+        placed.append(w.t)
+
+    t = Trainer(
+        session,
+        world,
+        out=tmp_path,
+        bind={"A": "station"},
+        setup=setup,
+        seed=5,
+        max_ticks=4,
+    )
+    assert session.binding == {"A": "station"} and placed == [0]
+    others = world.positions[1:].copy()
+    t.tick()
+    key(t, "2")
+    t.tick()
+    assert np.allclose(world.positions[1:], others)  # the other agents idle
+    assert world.positions[0][0] != 50.0 or world.positions[0][1] != 50.0
+    t.tick()
+    t.tick()  # max_ticks: the next situation
+    assert session.episode == 1 and placed == [0, 0]
+    with pytest.raises(HFAError, match="world or episodes"):
+        Trainer(session, out=tmp_path)
+
+
+# ------------------------------------------------------------------------ main
+
+
+def test_main_headless_runs_a_script_saves_and_resumes(tmp_path, capsys):
+    out = tmp_path / "lib"
+    snap = tmp_path / "snap.png"
+    script = ["", "3", "", "1", "", "3", "s"]
+    assert main("go-to", out=out, show=False, script=script, snapshot=snap) == 0
+    assert "go-to" in load_library(out)
+    assert Image.open(snap).size == (1400, 800)
+    log = out / "logs" / "interactive" / "go-to.jsonl"
+    assert log.exists()
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.startswith("go-to: 6 examples") and f"saved to {out}" in line
+    # a second run resumes from the log
+    t = Trainer.from_lesson(
+        lesson("go-to", log_dir=out / "logs" / "interactive"), out=out
+    )
+    assert len(t.session.examples) == 6 and "resumed 6 examples" in t.message
+
+
+def test_without_a_display_the_command_says_so_in_one_line(
+    tmp_path, capsys, monkeypatch
+):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(HFAError, match="needs a display"):
+        main("go-to", out=tmp_path)
+    out = tmp_path / "lib"
+    code = cli_main(["train", "go-to", "--out", str(out), "--interactive"])
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 2 and len(lines) == 1
+    assert lines[0].startswith("hfa-marl: error: ") and "needs a display" in lines[0]
+    assert not out.exists()  # nothing written
+    code = cli_main(["train", "fly", "--out", str(out), "--interactive"])
+    assert code == 2 and "no lesson for 'fly'" in capsys.readouterr().err
+
+
+def test_lessons_need_their_children(tmp_path):
+    with pytest.raises(HFAError, match="lacks go-to"):
+        lesson("harvest", {})
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(HFAError, match="lacks harvest, deposit"):
+        main("forage", out=tmp_path / "o", show=False, library=tmp_path / "empty")
+    with pytest.raises(HFAError, match="no such library folder"):
+        main("harvest", out=tmp_path / "o", show=False, library=tmp_path / "nope")
+
+
+def test_the_window_path_blits_the_moving_parts_and_closes(tmp_path):
+    """show=True on Agg: the pyplot figure, matplotlib's own key bindings removed,
+    the blitted redraw, run() and quit, all without a display."""
+    import matplotlib.pyplot as plt
+
+    t = Trainer.from_lesson(lesson("go-to"), out=tmp_path, show=True)
+    canvas = t.fig.canvas
+    handlers = [ref() for ref in canvas.callbacks.callbacks["key_press_event"].values()]
+    assert key_press_handler not in handlers  # s would open a save dialog, q close
+    assert t._on_key in handlers
+    assert t._bg is not None  # the first draw saved the background
+    bg = t._bg
+    t.tick()
+    assert t._bg is bg  # nothing but the agent moved: blitted
+    key(t, "3")
+    assert t._bg is not bg  # a panel changed: drawn in full
+    png = t.snapshot(tmp_path / "window.png")
+    image = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    x, y = t.ax_world.transData.transform(t.world.positions[0])
+    px, py = round(x), round(image.shape[0] - y)
+    assert image[py - 2 : py + 3, px - 2 : px + 3].mean() < 100  # the agent is drawn
+    t.run()  # Agg cannot show: returns at once, and quits
+    assert not t.running and not plt.fignum_exists(t.fig.number)
