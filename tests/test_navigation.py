@@ -4,6 +4,8 @@ circumnavigate circles an obstacle, figure-eight alternates round its two target
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -71,7 +73,7 @@ def test_figure_eight_alternates_round_both_targets(lib, seed):
         ticks=1500,
         seed=seed,
     )
-    switches = sum(a != b for a, b in zip(paths, paths[1:], strict=False))
+    switches = sum(a != b for a, b in itertools.pairwise(paths))
     assert switches >= 10
     late = pts[300:]
     assert late[:, 0].min() < 32 and late[:, 0].max() > 68  # round both, not one
