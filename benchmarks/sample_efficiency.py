@@ -524,12 +524,84 @@ def report(results: list[Result], refs: dict[str, Yield]) -> bool:
     return bool(hits)
 
 
+# ---------------------------------------------------------------- corrections
+
+CORRECTION_BUDGETS = (10, 20, 30, 45, 60)
+
+
+def corrections(seed: int = 0, *, error_rate: float = 0.15,
+                budgets: Sequence[int] = CORRECTION_BUDGETS,
+                progress: Callable[[str], None] | None = None) -> bool:
+    """The trainer's loop with mistakes in it: demonstrate the forage hierarchy
+    (default budget) with a demonstrator that presses a wrong key ``error_rate`` of
+    the time, then let each learned behavior run while an error-free trainer corrects
+    it (bottom-up, the budget shared out evenly; see ``correct_hierarchy``), with
+    plain correction (examples added) or with unlearning (the examples behind each
+    corrected decision found and removed). Yield is relative to the hand-coded
+    forager on the held-out layouts; the target is that unlearning recovers 90% of a
+    mistake-free demonstration's yield with fewer corrections than plain correction
+    needs."""
+    say = progress or (lambda _msg: None)
+    cfg = ForagingConfig()
+    ev = {"layouts": EVAL_SEEDS, "n_agents": N_AGENTS, "ticks": TICKS, "config": cfg,
+          "seed": seed}
+    base = evaluate(HandCodedPolicy(cfg), **ev)
+    clean_lib, _ = curriculum.forage_curriculum(seed)
+    clean = evaluate(GroupPolicy(clean_lib["forage"]), **ev).relative(base)[0]
+    say(f"mistake-free demonstration: {clean:.3f}")
+    noisy_lib, _ = curriculum.forage_curriculum(seed, error_rate=error_rate)
+    noisy = evaluate(GroupPolicy(noisy_lib["forage"]), **ev).relative(base)[0]
+    say(f"{error_rate:.0%} wrong presses, no corrections: {noisy:.3f}")
+    rows: dict[tuple[int, bool], tuple[int, float, int, int]] = {}
+    for n in budgets:
+        for unlearn in (False, True):
+            _, lessons = curriculum.forage_curriculum(seed, error_rate=error_rate)
+            lib, made = curriculum.correct_hierarchy(lessons, n, unlearn=unlearn,
+                                                     seed=seed)
+            cs = [c for les in lessons.values() for c in les.session.corrections]
+            rel = evaluate(GroupPolicy(lib["forage"]), **ev).relative(base)[0]
+            rows[n, unlearn] = (made, rel, sum(c.kind == "noise" for c in cs),
+                                sum(len(c.removed) for c in cs))
+            say(f"{n} corrections, {'unlearning' if unlearn else 'plain'}: made "
+                f"{made}, yield {rel:.3f}")
+    goal = 0.9 * clean
+    need = {u: next((rows[n, u][0] for n in budgets if rows[n, u][1] >= goal), None)
+            for u in (False, True)}
+    print(f"\nCorrections with a {error_rate:.0%}-error demonstrator, training seed "
+          f"{seed} (yield relative to the hand-coded forager, {len(EVAL_SEEDS)} "
+          f"held-out layouts x {N_AGENTS} agents, {TICKS} ticks)\n")
+    print("| corrections (budget) | plain: made | plain: yield | unlearning: made | "
+          "unlearning: yield | found noise | examples removed |")
+    print("|---:|---:|---:|---:|---:|---:|---:|")
+    print(f"| mistake-free demonstration | | {clean:.3f} | | {clean:.3f} | | |")
+    print(f"| 0 | 0 | {noisy:.3f} | 0 | {noisy:.3f} | | |")
+    for n in budgets:
+        pm, pr, _, _ = rows[n, False]
+        um, ur, noise, removed = rows[n, True]
+        print(f"| {n} | {pm} | {pr:.3f} | {um} | {ur:.3f} | {noise} | {removed} |")
+    fmt = {u: ("not within the budgets tried" if v is None else f"{v} corrections")
+           for u, v in need.items()}
+    print(f"\n90% of the mistake-free yield ({goal:.3f}): plain correction needs "
+          f"{fmt[False]}, unlearning {fmt[True]}.")
+    ok = need[True] is not None and (need[False] is None or need[True] < need[False])
+    print(f"Target (unlearning reaches 90% with fewer corrections than plain): "
+          f"{'met' if ok else 'NOT met'}")
+    return ok
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="three budgets only")
     parser.add_argument("--seed", type=int, default=0, help="training seed")
+    parser.add_argument("--corrections", action="store_true",
+                        help="the correction and unlearning study instead")
     args = parser.parse_args(argv)
     print(_common.machine_line())
+    if args.corrections:
+        t0 = time.perf_counter()
+        ok = corrections(args.seed, progress=lambda m: print(f"  {m}", flush=True))
+        print(f"\n{time.perf_counter() - t0:.0f} s in all. {_common.machine_line()}")
+        return 0 if ok else 1
     print(f"training seed {args.seed}; evaluation: layouts {EVAL_SEEDS[0]}.."
           f"{EVAL_SEEDS[-1]}, {N_AGENTS} agents, {TICKS} ticks, default world\n")
     t0 = time.perf_counter()

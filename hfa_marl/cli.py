@@ -407,13 +407,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.interactive:
-        try:
-            from hfa_marl import trainer  # type: ignore[attr-defined]
-        except ImportError:
-            raise HFAError(
-                "the interactive trainer is not available yet (hfa_marl.trainer is "
-                "missing); train with the scripted demonstrators: drop --interactive"
-            ) from None
+        from hfa_marl.envs import trainer
+
         return int(trainer.main(args.behavior, out=out, seed=args.seed,
                                 library=args.library) or 0)
     from hfa_marl.library import Library

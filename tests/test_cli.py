@@ -126,16 +126,6 @@ def test_train_writes_the_behavior_and_its_children(tmp_path, capsys):
     assert "trained harvest" in capsys.readouterr().out
 
 
-def test_interactive_training_without_the_trainer_is_one_line(tmp_path, capsys):
-    try:
-        import hfa_marl.trainer  # noqa: F401
-    except ImportError:
-        code = main(["train", "go-to", "--out", str(tmp_path), "--interactive"])
-        one_error_line(capsys, code, "interactive trainer is not available")
-    else:  # pragma: no cover - once the trainer exists this test has nothing to do
-        pytest.skip("hfa_marl.trainer exists; its own tests cover it")
-
-
 # ------------------------------------------------------------- run, eval, plot
 
 

@@ -11,9 +11,9 @@ from PIL import Image
 from hfa_marl import TrainingSession, load_library
 from hfa_marl.cli import main as cli_main
 from hfa_marl.envs.demonstrators import GoTo, Harvest
+from hfa_marl.envs.trainer import CONTROL_KEYS, Trainer, lesson, main
 from hfa_marl.envs.world import ForagingWorld
 from hfa_marl.errors import HFAError
-from hfa_marl.trainer import CONTROL_KEYS, Trainer, lesson, main
 
 
 def key(trainer: Trainer, k: str) -> None:
