@@ -123,10 +123,8 @@ def test_episodes_carry_the_hfa_as_json_and_pickle(lib_dir):
     assert run_episode(pickle.loads(pickle.dumps(ep)))["ticks"] == 5
 
 
-@pytest.mark.xfail(raises=TypeError, strict=False,
-                   reason="State.bindings is a MappingProxyType, which does not pickle "
-                   "(hfa_marl/model.py); evaluate sends the JSON form instead")
 def test_hfas_pickle(lib_dir):
+    """HFAs go to process-pool workers as they are (State rebuilds its bindings)."""
     forage = load_library(lib_dir)["forage"]
     assert pickle.loads(pickle.dumps(forage)) == forage
 
