@@ -310,7 +310,13 @@ class DecisionTree:
         cache), which drops the rows already at a leaf once about half of them are;
         for a handful of rows, :meth:`apply_one` on each is cheaper.
         """
-        X = self._prepare(X)
+        return self.apply_prepared(self._prepare(X))
+
+    def apply_prepared(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`apply` without the checks, for a caller that already holds
+        C-contiguous float64 rows of the right width with the toroidal columns in
+        [0, 2pi) (see :attr:`used_features_`; other columns are not read). The
+        vectorized runtime builds such rows every tick for many agents."""
         n = len(X)
         if n < 3 * self._depth + 8:  # few rows: one Python walk each is cheaper
             return np.array([self.apply_one(r) for r in X.tolist()], dtype=np.int64)
@@ -318,6 +324,12 @@ class DecisionTree:
         for s in range(0, n, _CHUNK):
             out[s : s + _CHUNK] = self._walk(X[s : s + _CHUNK])
         return out
+
+    @property
+    def used_features_(self) -> tuple[int, ...]:
+        """The columns some split reads (the others never affect a prediction)."""
+        self._check_fitted()
+        return tuple(sorted({int(f) for f in self.node_feature_ if f >= 0}))
 
     def _walk(self, X: np.ndarray) -> np.ndarray:
         # node is 2 * node index (+1 once the test sends the row outside): one

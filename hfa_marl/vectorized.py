@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hfa_marl._c45 import wrap_angles
 from hfa_marl.errors import GroundingError, ValidationError
 from hfa_marl.grounding import (
     child_binding,
@@ -118,7 +119,14 @@ def compile_hierarchy(
                     [names.index(str(c)) for c in t.tree.classes_], dtype=np.int64
                 )
                 pure = t.tree.leaf_proba_.max(axis=1) >= 1.0
-                node.trans.append(("tree", t.tree, cls_state, pure))
+                # which columns to gather each tick: only those some split reads
+                n_sel = len(hfa.features)
+                reads = tuple(
+                    (j, -1 if j == n_sel else int(node.cols[j]),
+                     t.tree.kinds_[j] == "toroidal")
+                    for j in t.tree.used_features_
+                )
+                node.trans.append(("tree", t.tree, cls_state, pure, reads))
             elif isinstance(t, Function):
                 node.trans.append(("fn", t))
             else:
@@ -237,12 +245,17 @@ class VectorRuntime:
         child_done: np.ndarray | None,
         obs: np.ndarray,
     ) -> np.ndarray:
-        _, tree, cls_state, pure = t
+        _, tree, cls_state, pure, reads = t
+        # rows as the tree's fast path wants them; columns no split reads stay unset
         x = np.empty((len(who), len(node.cols) + 1), dtype=np.float64)
-        for j, c in enumerate(node.cols.tolist()):
-            x[:, j] = obs[:, c].take(who)
-        x[:, -1] = False if child_done is None else child_done
-        leaves = tree.apply(x)
+        for j, c, toroidal in reads:
+            if c < 0:
+                x[:, j] = False if child_done is None else child_done
+            elif toroidal:
+                x[:, j] = wrap_angles(obs[:, c].take(who).astype(np.float64))
+            else:
+                x[:, j] = obs[:, c].take(who)
+        leaves = tree.apply_prepared(x)
         cls = tree.leaf_plurality_.take(leaves)
         if self.stochastic:
             # only impure leaves need a draw (same numbers as drawing for all)

@@ -703,3 +703,17 @@ def test_estimator_contract():
     assert tree.classes_.tolist() == sorted(set(y.tolist()))
     first = tree.to_dict()
     assert tree.fit(X, y).to_dict() == first  # refitting gives the same tree
+
+
+def test_apply_prepared_reads_only_the_used_columns():
+    """The runtime's fast path: rows already wrapped, unused columns left unset."""
+    rng = np.random.default_rng(5)
+    x = np.column_stack([rng.uniform(0, 10, 300), rng.uniform(-np.pi, np.pi, 300),
+                         rng.uniform(0, 1, 300)])
+    y = np.where(x[:, 0] < 5, "a", np.where(np.abs(x[:, 1]) < 1, "b", "c"))
+    t = DecisionTree(kinds=["continuous", "toroidal", "continuous"]).fit(x, y)
+    assert 2 not in t.used_features_
+    prepared = x.copy()
+    prepared[:, 1] = x[:, 1] - 2 * np.pi * np.floor(x[:, 1] / (2 * np.pi))
+    prepared[:, 2] = np.nan  # never read
+    np.testing.assert_array_equal(t.apply_prepared(prepared), t.apply(x))
