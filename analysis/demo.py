@@ -93,6 +93,9 @@ def run_demo(
     agents = agents or (20 if quick else 100)
     seeds = seeds or (2 if quick else 3)
     ticks = ticks or (300 if quick else 1000)
+    # the default world's food per agent (20 units a patch for 10 agents), so that
+    # the run shows foraging rather than a crowd stranded on an empty arena
+    env = {"food_per_patch": max(20, 2 * agents)}
     if trainer is None:
         from hfa_marl.envs.demonstrators import train_forage_hierarchy as trainer
     out = Path(out)
@@ -131,9 +134,10 @@ def run_demo(
         f"saved to {lib_dir}")
 
     # 2. broadcast to a group, record a run ----------------------------------------
-    say(f"[2/4] broadcasting forage to a group of {agents} agents for {ticks} ticks")
+    say(f"[2/4] broadcasting forage to a group of {agents} agents for {ticks} ticks "
+        f"({env['food_per_patch']} food units a patch)")
     t0 = time.perf_counter()
-    world = ForagingWorld(n_agents=agents, max_cycles=ticks)
+    world = ForagingWorld(n_agents=agents, max_cycles=ticks, **env)
     group = Group(forage, world)
     every = max(1, ticks // (20 if quick else 40)) if gif else 0
     # the snapshot is taken a tenth of the way in, while there is food to see
@@ -165,7 +169,8 @@ def run_demo(
     pool = None if workers == 0 else default_executor(workers)
     try:
         res.records = evaluate([forage, "hand-coded", "random"], n_agents=counts,
-                               seeds=range(seeds), ticks=ticks, executor=pool,
+                               seeds=range(seeds), ticks=ticks, env_kwargs=env,
+                               executor=pool,
                                progress=progress, max_workers=workers)
     finally:
         if pool is not None:

@@ -467,7 +467,9 @@ def harvest_lesson(
                         ),
                     )
                 )
-            stored = {0: 0, 1: cfg.capacity // 2, 2: cfg.capacity, 3: 0}[case]
+            # empty, partly loaded (any amount), already full, empty on small patches
+            partly = int(np.random.default_rng([s, 1]).integers(1, cfg.capacity))
+            stored = {0: 0, 1: partly, 2: cfg.capacity, 3: 0}[case]
 
             def setup(w: ForagingWorld, stored=stored) -> None:
                 w.place(0, stored=stored)
