@@ -158,6 +158,20 @@ BAD = {
         lambda d: _first_split(tree_of(d)).__setitem__("inside", 999),
         "999",
     ),
+    "leaf index out of range": (
+        lambda d: next(n for n in tree_of(d)["nodes"] if "leaf" in n).__setitem__(
+            "leaf", 99
+        ),
+        "99",
+    ),
+    "class counts of the wrong length": (
+        lambda d: tree_of(d)["leaves"][0].append(1.0),
+        r"leaves\[0\]",
+    ),
+    "class that is not a state": (
+        lambda d: tree_of(d)["classes"].__setitem__(0, "fly"),
+        "unknown state 'fly'",
+    ),
     "NaN threshold": (
         lambda d: _first_split(tree_of(d)).__setitem__("lo", float("nan")),
         "(?i)nan",
