@@ -381,6 +381,15 @@ def _log(log_dir: str | Path | None, name: str) -> Path | None:
     return None if log_dir is None else Path(log_dir) / f"{name}.jsonl"
 
 
+def _holding(stored: int) -> Callable[[ForagingWorld], None]:
+    """An episode setup: the agent starts with ``stored`` units (a corner case)."""
+
+    def setup(w: ForagingWorld) -> None:
+        w.place(0, stored=stored)
+
+    return setup
+
+
 def _one_agent(config: ForagingConfig | None) -> ForagingConfig:
     return dataclasses.replace(config or ForagingConfig(), n_agents=1, layout=None)
 
@@ -470,11 +479,7 @@ def harvest_lesson(
             # empty, partly loaded (any amount), already full, empty on small patches
             partly = int(np.random.default_rng([s, 1]).integers(1, cfg.capacity))
             stored = {0: 0, 1: partly, 2: cfg.capacity, 3: 0}[case]
-
-            def setup(w: ForagingWorld, stored=stored) -> None:
-                w.place(0, stored=stored)
-
-            out.append(Episode(world, s, None, setup, 800))
+            out.append(Episode(world, s, None, _holding(stored), 800))
         return out
 
     return Lesson(
@@ -507,11 +512,7 @@ def deposit_lesson(
         out = []
         for k, s in enumerate(_seeds(rng, n)):
             stored = [cfg.capacity, 0, max(1, cfg.capacity // 2)][k % 3]
-
-            def setup(w: ForagingWorld, stored=stored) -> None:
-                w.place(0, stored=stored)
-
-            out.append(Episode(world, s, None, setup, 400))
+            out.append(Episode(world, s, None, _holding(stored), 400))
         return out
 
     return Lesson(
