@@ -40,7 +40,7 @@ def schema_of(world: object) -> tuple[tuple[str, ...], tuple[str, ...]]:
 
 def top_binding(hfa: HFA, bind: Mapping[str, str] | None) -> dict[str, str]:
     """Check that ``bind`` grounds exactly the behavior's parameters."""
-    bind = dict(bind or {})
+    bind = check_bind(bind, hfa.name)
     missing = [p for p in hfa.parameters if p not in bind]
     if missing:
         raise GroundingError(
@@ -54,6 +54,23 @@ def top_binding(hfa: HFA, bind: Mapping[str, str] | None) -> dict[str, str]:
             f"behavior (its parameters: {list(hfa.parameters)})"
         )
     return bind
+
+
+def check_bind(bind: object, who: str) -> dict[str, str]:
+    """``bind`` as a plain dict of names, or a clear error."""
+    if bind is None:
+        return {}
+    if not isinstance(bind, Mapping):
+        raise GroundingError(
+            f"{who}: bind must be a mapping of parameter to target, e.g. "
+            f"{{'A': 'station'}}; got {type(bind).__name__} {bind!r:.60}"
+        )
+    for k, v in bind.items():
+        if not isinstance(k, str) or not isinstance(v, str):
+            raise GroundingError(
+                f"{who}: bind {k!r}: {v!r}: parameters and targets are names (str)"
+            )
+    return dict(bind)
 
 
 def child_binding(

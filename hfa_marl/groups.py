@@ -95,7 +95,7 @@ class Group:
                 for _ in self.agents
             ]
         self._slot = {a: i for i, a in enumerate(self.agents)}
-        self.reset()
+        self.reset(0)  # reproducible until the user reseeds with reset(seed)
 
     def __len__(self) -> int:
         return len(self.agents)

@@ -76,6 +76,18 @@ class Library(Mapping[str, HFA]):
         self._items[behavior.name] = behavior
         return behavior
 
+    def _check_children(self) -> None:
+        """Files name their children, so a parent that embeds a different child
+        than the library holds under that name would change meaning when loaded."""
+        for name, h in self._items.items():
+            for c in _embedded(h):
+                if self._items.get(c.name) != c:
+                    raise LibraryError(
+                        f"{name!r} runs a different {c.name!r} than the library "
+                        f"holds (was {c.name!r} replaced?); retrain or rebuild "
+                        f"{name!r} on the new {c.name!r} and add it again before saving"
+                    )
+
     def order(self) -> list[str]:
         """Names with every child before its parents (the order to train or save)."""
         seen: list[str] = []
@@ -99,6 +111,7 @@ class Library(Mapping[str, HFA]):
         target = Path(path) if path is not None else self.path
         if target is None:
             raise LibraryError("this library has no path; pass one to save()")
+        self._check_children()
         texts = {}
         for name in self.order():
             try:
@@ -110,6 +123,14 @@ class Library(Mapping[str, HFA]):
             write_atomic(target / f"{name}{SUFFIX}", text)
         self.path = target
         return target
+
+
+def _embedded(h: HFA) -> list[HFA]:
+    out = []
+    for c in h.children():
+        out.append(c)
+        out.extend(_embedded(c))
+    return out
 
 
 def dumps(behavior: HFA) -> str:

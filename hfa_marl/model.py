@@ -475,6 +475,19 @@ def hand_written(
     full = [start_state()]
     for s in states:
         full.append(s if isinstance(s, State) else State(*s))
+    known = [s.name for s in full]
+    unknown = [k for k in transitions if k not in known]
+    if unknown:
+        raise ValidationError(
+            f"HFA {name!r}: transitions given for {unknown}, which are not states; "
+            f"states: {known}"
+        )
+    if START not in transitions:
+        first = known[1] if len(known) > 1 else "a state"
+        raise ValidationError(
+            f"HFA {name!r}: say where start goes, e.g. transitions={{'start': "
+            f"{first!r}}}"
+        )
     trans: list[Transition] = []
     for s in full:
         t = transitions.get(s.name)

@@ -126,6 +126,11 @@ class Node:
                 cls = int(tree.leaf_plurality_[leaf])
             return self.hfa.state_index(str(tree.classes_[cls]))
         if isinstance(t, Function):
+            if t.vectorized:  # written for arrays over agents: give it one agent
+                cols = {f.name: np.array([v]) for f, v in
+                        zip(self.hfa.features, x, strict=True)}
+                out = t.fn(cols, np.array([child_done]))
+                return self._checked(next(iter(out)))
             feats = {f.name: v for f, v in zip(self.hfa.features, x, strict=True)}
             return self._checked(t.fn(feats, child_done))
         raise ValidationError(f"{self.hfa.name}: unknown transition {t!r}")

@@ -27,6 +27,7 @@ import numpy as np
 from hfa_marl.errors import GroundingError, HFAError, ValidationError
 from hfa_marl.features import DONE, Feature, FeatureKind, is_valid_name
 from hfa_marl.grounding import (
+    check_bind,
     child_binding,
     feature_columns,
     schema_of,
@@ -223,6 +224,8 @@ class TrainingSession:
             "features": [list(f) for f in self._feature_specs],
             "parameters": list(self.parameters),
             "description": self.description,
+            "settings": {"seed": self.seed, "min_leaf": self.min_leaf,
+                         "confidence": self.confidence, "prune": self.prune},
         }
 
     # -- episodes ---------------------------------------------------------------------
@@ -236,7 +239,7 @@ class TrainingSession:
             self.end_episode()
         self.columns, self.actions = schema_of(env)
         world = getattr(env, "unwrapped", env)
-        bind = dict(bind or {})
+        bind = check_bind(bind, f"session {self.name!r}")
         missing = [p for p in self.parameters if p not in bind]
         if missing:
             raise GroundingError(
@@ -250,6 +253,7 @@ class TrainingSession:
                 f"parameters {list(self.parameters)}"
             )
         self.binding = bind
+        self._width = len(self.columns)
         if self.features is None:
             kinds = dict(
                 zip(self.columns, getattr(world, "column_kinds", ()), strict=False)
@@ -329,6 +333,13 @@ class TrainingSession:
         """
         if not self._episode_open:
             raise HFAError(f"session {self.name!r}: call start(env, agent) first")
+        if len(obs_row) != self._width:
+            raise ValueError(
+                f"session {self.name!r}: an observation row has {self._width} values "
+                f"(the world's columns), got {len(obs_row)}"
+            )
+        if isinstance(choice, str):
+            self._state_of(choice)  # a bad key fails before anything moves
         if self.tick > 0:
             s = self.state
             child = self._children.get(s)
@@ -548,6 +559,11 @@ class TrainingSession:
             tuple(added),
         )
         self.corrections.append(c)
+        self._append({
+            "type": "correction", "state": c.state, "features": list(c.features),
+            "done": c.done, "wrong": c.wrong, "right": c.right, "kind": c.kind,
+            "removed": [e.id for e in c.removed], "added": [e.id for e in c.added],
+        })
         if self.learned is not None:
             self.learned = self.train()
         return c
@@ -706,7 +722,9 @@ class TrainingSession:
                         f"session {self.name!r}: no examples to train from; "
                         "demonstrate at least one choice"
                     )
-                transitions.append(Constant(max(set(entered), key=entered.count)))
+                # ties go to the state entered first, whatever the hash order
+                transitions.append(Constant(max(dict.fromkeys(entered),
+                                                key=entered.count)))
                 continue
             if not exs:
                 transitions.append(Constant(s.name))  # never left it: stay put
@@ -778,9 +796,23 @@ class TrainingSession:
                     self._examples.append(ex)
                     self._next_id = max(self._next_id, ex.id + 1)
                 elif kind == "remove":
-                    self._removed.update(int(i) for i in r["ids"])
+                    ids = [int(i) for i in r["ids"]]
+                    self._removed.update(ids)
+                    self._undo.append(ids)
                 elif kind == "restore":
-                    self._removed.difference_update(int(i) for i in r["ids"])
+                    ids = [int(i) for i in r["ids"]]
+                    self._removed.difference_update(ids)
+                    if self._undo and sorted(self._undo[-1]) == sorted(ids):
+                        self._undo.pop()
+                elif kind == "correction":
+                    by_id = {e.id: e for e in self._examples}
+                    self.corrections.append(Correction(
+                        str(r["state"]), tuple(float(v) for v in r["features"]),
+                        bool(r["done"]), str(r["wrong"]), str(r["right"]),
+                        str(r["kind"]),
+                        tuple(by_id[int(i)] for i in r["removed"] if int(i) in by_id),
+                        tuple(by_id[int(i)] for i in r["added"] if int(i) in by_id),
+                    ))
                 elif kind in ("end", "session"):
                     pass
                 else:
@@ -804,7 +836,7 @@ class TrainingSession:
             library,
             log=log,
             description=header.get("description", ""),
-            **kwargs,
+            **{**header.get("settings", {}), **kwargs},  # the log's, unless overridden
         )
 
 

@@ -344,10 +344,11 @@ class DecisionTree:
             idx = wf.take(node)
             idx += base
             x = flat.take(idx)
-            outside = x >= whi.take(node)
+            # written as "not inside" so that NaN goes outside, as in apply_one
+            inside = x < whi.take(node)
             if self._use_lo:
-                outside |= x < wlo.take(node)
-            node += outside
+                inside &= x >= wlo.take(node)
+            node += ~inside
             node = kids.take(node)
             if level == self._compact:  # keep walking only the unfinished rows
                 out = self._wleaf.take(node)

@@ -137,3 +137,24 @@ def test_correct_hierarchy_runs_and_counts(unlearn):
     kinds = {c.kind for les in lessons.values() for c in les.session.corrections}
     if not unlearn:
         assert kinds == {"undersampling"}
+
+
+def test_resume_restores_undo_corrections_and_settings(tmp_path):
+    log = tmp_path / "g.jsonl"
+    s = go_to_session(log=log)
+    c = s.correct("forward", (30.5, 0.04), False, wrong="rotate-left", right="forward")
+    assert c.kind == "noise"
+    again = TrainingSession.resume(log)
+    assert len(again.corrections) == 1 and again.corrections[0].kind == "noise"
+    assert {e.id for e in again.corrections[0].removed} == {e.id for e in c.removed}
+    assert sorted(again.undo()) == sorted(e.id for e in c.removed)
+    assert TrainingSession.resume(log).removed == []
+
+
+def test_resume_keeps_the_training_settings(tmp_path):
+    log = tmp_path / "s.jsonl"
+    TrainingSession("x", ["forward"], [("food-below-me", "continuous")], log=log,
+                    min_leaf=3, seed=7, prune=False)
+    again = TrainingSession.resume(log)
+    assert (again.min_leaf, again.seed, again.prune) == (3, 7, False)
+    assert TrainingSession.resume(log, min_leaf=2).min_leaf == 2

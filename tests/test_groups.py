@@ -8,6 +8,7 @@ import pytest
 from hfa_marl import (
     HFA,
     DecisionTree,
+    Function,
     GroundingError,
     Group,
     Runner,
@@ -180,3 +181,45 @@ def test_group_on_table_world_with_subset_and_bad_behavior(world):
         Group("no-such-behavior", world, library={})
     with pytest.raises(GroundingError, match="not agents of this env"):
         Group(shuttle(noisy_go_to()), world, agents=[7])
+
+
+def test_a_vectorized_function_runs_in_the_reference_runtime_too(world):
+    def fn(f, done):  # array in, list out: only works on arrays
+        return ["left" if v > 0 else "fwd" for v in f["x"]]
+
+    h = hand_written(
+        "v", [("fwd", "forward"), ("left", "rotate-left")], [("x", "continuous")],
+        {"start": "fwd", "fwd": Function(fn, ("fwd", "left"), vectorized=True)},
+    )
+    obs = random_obs(np.random.default_rng(1), 6) - 0.5
+    vec = VectorRuntime(h, world)
+    vec.reset(agent_keys(0, 6))
+    refs = [Runner(h, world) for _ in range(6)]
+    for r in refs:
+        r.reset(0)
+    for _ in range(4):
+        np.testing.assert_array_equal(
+            vec.step(obs), [r.step(obs[i]) for i, r in enumerate(refs)])
+
+
+@pytest.mark.parametrize("n", [2, 60])
+def test_nan_features_go_the_same_way_in_both_runtimes(world, n):
+    h = shuttle(noisy_go_to())
+    obs = random_obs(np.random.default_rng(2), n)
+    obs[:, 3] = np.nan  # distance-to(food) unknown
+    vec = VectorRuntime(h, world, stochastic=False)
+    vec.reset(agent_keys(0, n))
+    refs = [Runner(h, world, stochastic=False) for _ in range(n)]
+    for r in refs:
+        r.reset(0)
+    for _ in range(30):
+        np.testing.assert_array_equal(
+            vec.step(obs), [r.step(obs[i]) for i, r in enumerate(refs)])
+
+
+def test_bind_must_be_a_mapping_of_names(world):
+    g = noisy_go_to()
+    with pytest.raises(GroundingError, match="mapping"):
+        Runner(g, world, bind="station")
+    with pytest.raises(GroundingError, match="names"):
+        VectorRuntime(g, world, bind={"A": 3})

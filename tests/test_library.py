@@ -270,3 +270,16 @@ def test_hand_written_function_cannot_be_saved(tmp_path):
 def test_dumps_is_stable():
     g = goto()
     assert dumps(g) == dumps(HFA.from_json(json.loads(dumps(g)), {}))
+
+
+def test_save_refuses_a_parent_that_runs_a_replaced_child(tmp_path):
+    g = goto()
+    lib = Library([harvest(g)])
+    other = hand_written("go-to", [("fwd", "forward")], [], {"start": "fwd"},
+                         parameters=["A"])
+    lib.add(other, replace=True)
+    with pytest.raises(LibraryError, match="runs a different 'go-to'"):
+        lib.save(tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+    lib.add(harvest(other), replace=True)  # rebuilt on the new child: fine
+    assert sorted(load_library(lib.save(tmp_path / "x"))) == ["go-to", "harvest"]

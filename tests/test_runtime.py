@@ -212,3 +212,10 @@ def test_vectorized_function_transition(world):
     vr.step(obs)
     assert list(vr.step(obs)) == [LEFT, LEFT, FWD, FWD]
     assert calls == [4]
+
+
+def test_hand_written_refuses_unknown_states_and_needs_start():
+    with pytest.raises(ValidationError, match="not states"):
+        hand_written("t", [("a", "forward")], [], {"start": "a", "aa": "a"})
+    with pytest.raises(ValidationError, match="where start goes"):
+        hand_written("t", [("a", "forward")], [], {})
