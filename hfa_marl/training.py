@@ -534,19 +534,20 @@ class TrainingSession:
         s = state if isinstance(state, int) else self.state_names.index(state)
         f = tuple(float(v) for v in features)
         nxt = self._state_of(right)
+        removed: list[Example] = []
+        do_unlearn = self.unlearn if unlearn is None else unlearn
+        if do_unlearn:
+            # looked for before the correction is added: in the tree that decided
+            culprits = self.culprits(self.states[s].name, f, done, wrong)
+            removed = self._with_partners(culprits)
         added = [self._record(s, f, done, nxt, default=False, correction=True)]
         if self.states[nxt].behavior != DONE_BEHAVIOR:
             added.append(
                 self._record(nxt, f, False, nxt, default=True, correction=True)
             )
         added = [a for a in added if a is not None]
-        removed: list[Example] = []
-        do_unlearn = self.unlearn if unlearn is None else unlearn
-        if do_unlearn:
-            culprits = self.culprits(self.states[s].name, f, done, wrong)
-            removed = self._with_partners(culprits)
-            if removed:
-                self._remove([e.id for e in removed])
+        if removed:
+            self._remove([e.id for e in removed])
         kind = "noise" if removed else "undersampling"
         c = Correction(
             self.states[s].name,
