@@ -79,8 +79,7 @@ default examples to carry it.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from types import MappingProxyType
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -88,7 +87,7 @@ from hfa_marl.errors import GroundingError, HFAError, ValidationError
 from hfa_marl.features import FeatureKind, format_feature, is_valid_name, parse_feature
 from hfa_marl.grounding import schema_of, top_binding
 from hfa_marl.groups import Group
-from hfa_marl.model import DONE_BEHAVIOR, HFA, IDLE, START
+from hfa_marl.model import DONE_BEHAVIOR, HFA, IDLE, START, State
 from hfa_marl.rng import agent_keys
 from hfa_marl.vectorized import VectorRuntime
 
@@ -120,17 +119,16 @@ _CAT = FeatureKind.CATEGORICAL.value
 # ------------------------------------------------------------------------ commands
 
 
-@dataclass(frozen=True)
-class Command:
+@dataclass(frozen=True, eq=False)
+class Command(State):
     """One atomic behavior of a controller: run ``behavior`` (a library HFA of the
-    member world with ``bindings``, or one of its atomic action names) on the team."""
+    member world with ``bindings``, or one of its atomic action names) on the team.
 
-    name: str
-    behavior: HFA | str
-    bindings: Mapping[str, str] = field(default_factory=dict)
+    A command is a state of the team's world: a name, a behavior and bindings; it
+    adds the checks that make it a valid command."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "bindings", MappingProxyType(dict(self.bindings)))
+        super().__post_init__()
         if not is_valid_name(self.name) or self.name in _RESERVED:
             raise ValidationError(
                 f"command name {self.name!r} is not a valid name or is reserved "
@@ -146,18 +144,6 @@ class Command:
                 f"command {self.name!r}: atomic action {self.behavior!r} takes no "
                 "bindings"
             )
-
-    def __hash__(self) -> int:
-        return hash((self.name, self.behavior_name,
-                     tuple(sorted(self.bindings.items()))))
-
-    @property
-    def is_hfa(self) -> bool:
-        return isinstance(self.behavior, HFA)
-
-    @property
-    def behavior_name(self) -> str:
-        return self.behavior.name if isinstance(self.behavior, HFA) else self.behavior
 
 
 def command_name(behavior: HFA | str, bindings: Mapping[str, str] | None = None) -> str:

@@ -48,7 +48,7 @@ class State:
 
     def __reduce__(self) -> tuple:
         # a read-only mapping does not pickle; rebuild from a plain dict
-        return (State, (self.name, self.behavior, dict(self.bindings)))
+        return (type(self), (self.name, self.behavior, dict(self.bindings)))
 
     @property
     def is_hfa(self) -> bool:
