@@ -33,6 +33,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -263,7 +264,7 @@ def episodes(
                     f"({'n_agents=' if k == 'n_agents' else 'ticks='})"
                 )
         keys.extend(k for k in v if k not in keys)
-    _check_variants(variants)
+    _check_variants(variants, counts, int(ticks))
 
     out: list[Episode] = []
     for b_index, b in enumerate(behaviors):
@@ -289,15 +290,18 @@ def episodes(
     return out
 
 
-def _check_variants(variants: list[dict[str, Any]]) -> None:
-    """Fail here, with the world's own message, rather than in a worker."""
+def _check_variants(variants: list[dict[str, Any]], counts: Sequence[int],
+                    ticks: int) -> None:
+    """Fail here, with the world's own message, rather than in a worker; with the
+    agent counts asked for (a layout may place agents)."""
     from hfa_marl.envs.config import ForagingConfig
 
     for i, v in enumerate(variants):
-        try:
-            ForagingConfig.from_kwargs(**v)
-        except TypeError as err:
-            raise ValueError(f"env_kwargs[{i}]: {err}") from None
+        for n in counts:
+            try:
+                ForagingConfig.from_kwargs(**v, n_agents=n, max_cycles=max(ticks, 1))
+            except TypeError as err:
+                raise ValueError(f"env_kwargs[{i}]: {err}") from None
 
 
 def _picklable(obj: Any) -> bool:
@@ -390,7 +394,16 @@ def evaluate(
                 futures: dict[Future, Episode] = {pool.submit(run_episode, e): e
                                                   for e in eps}
                 for fut in as_completed(futures):
-                    records.append((futures[fut].order, fut.result()))
+                    try:
+                        rec = fut.result()
+                    except BrokenProcessPool as err:
+                        raise HFAError(
+                            "the process pool's workers died; a script that calls "
+                            "evaluate() at top level needs the "
+                            "`if __name__ == \"__main__\":` guard (workers import it), "
+                            "or pass max_workers=0 to run in this process"
+                        ) from err
+                    records.append((futures[fut].order, rec))
                     bar.update(1)
             finally:
                 if executor is None:
@@ -414,5 +427,5 @@ def _check_groundable(eps: list[Episode]) -> None:
         if key in seen:
             continue
         seen.add(key)
-        world = ForagingWorld(**dict(e.env_kwargs), n_agents=1, max_cycles=1)
+        world = ForagingWorld(**dict(e.env_kwargs), n_agents=e.n_agents, max_cycles=1)
         VectorRuntime(_rebuild(e), world, bind=dict(e.bind), stochastic=e.stochastic)

@@ -69,7 +69,12 @@ def _groups(records: Iterable[Mapping[str, Any]], by: str, x: str, y: str
         for key in (by, x, y):
             if key not in r:
                 raise ValueError(f"records have no {key!r} field; fields: {list(r)}")
-        out.setdefault(r[by], {}).setdefault(r[x], []).append(float(r[y]))
+        v, key, xv = r[y], r[by], r[x]
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ValueError(f"record {r!r:.80}: {y!r} must be a number, got {v!r}")
+        if not isinstance(key, str | int | float) or not isinstance(xv, int | float):
+            raise ValueError(f"record {r!r:.80}: {by!r} and {x!r} must be plain values")
+        out.setdefault(key, {}).setdefault(xv, []).append(float(v))
     if not out:
         raise ValueError("no records to plot")
     return out

@@ -165,11 +165,18 @@ def _mean_std(values: list[float]) -> tuple[float, float]:
 
 def summarize(
     records: Iterable[Mapping[str, Any]],
-    by: Sequence[str] = ("behavior", "n_agents"),
+    by: Sequence[str] | None = None,
     value: str = "yield",
 ) -> list[dict[str, Any]]:
     """Mean, sample standard deviation, min, max and count of ``value`` per group of
-    ``by`` (groups in order of first appearance)."""
+    ``by`` (groups in order of first appearance). By default the groups are behavior
+    and agent count, and env variant too when the records hold several (so that
+    different worlds are never pooled)."""
+    records = list(records)
+    if by is None:
+        variants = {r.get("variant") for r in records}
+        by = ("behavior", "n_agents", "variant") if len(variants) > 1 else (
+            "behavior", "n_agents")
     groups: dict[tuple, list[float]] = {}
     for r in records:
         if value not in r:

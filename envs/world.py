@@ -75,8 +75,13 @@ class ForagingWorld:
         if config is None:
             config = ForagingConfig.from_kwargs(**kwargs)
         elif kwargs:
-            ForagingConfig.from_kwargs(**kwargs)  # names unknown parameters
-            config = dataclasses.replace(config, **kwargs)
+            unknown = sorted(set(kwargs) - set(ForagingConfig.parameter_names()))
+            if unknown:
+                raise TypeError(
+                    f"foraging_v0 got unknown parameters {unknown}; known: "
+                    f"{list(ForagingConfig.parameter_names())}"
+                )
+            config = dataclasses.replace(config, **kwargs)  # checks the result
         self._config = config
         n = config.n_agents
         lay = config.layout
@@ -198,15 +203,18 @@ class ForagingWorld:
     @property
     def patch_centers(self) -> np.ndarray:
         """(P, 2) float32, read-only."""
+        self._require_reset()
         return _readonly(self._patch_xy.T)
 
     @property
     def patch_amounts(self) -> np.ndarray:
         """(P,) int64, read-only: food units left in each patch."""
+        self._require_reset()
         return _readonly(self._amounts)
 
     @property
     def initial_patch_amounts(self) -> np.ndarray:
+        self._require_reset()
         return _readonly(self._amounts0)
 
     @property
@@ -216,6 +224,7 @@ class ForagingWorld:
     @property
     def station(self) -> np.ndarray:
         """(2,) float32: the station's centre."""
+        self._require_reset()
         return _readonly(self._station)
 
     @property
@@ -225,11 +234,13 @@ class ForagingWorld:
     @property
     def obstacles(self) -> np.ndarray:
         """(K, 3) float32, read-only: x, y, radius."""
+        self._require_reset()
         return _readonly(self._obstacles)
 
     @property
     def waypoints(self) -> np.ndarray:
         """(W, 2) float32, read-only, in the order of :attr:`waypoint_names`."""
+        self._require_reset()
         return _readonly(self._waypoints)
 
     def food_ledger(self) -> dict[str, int]:

@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from hfa_marl.errors import HFAError
+from hfa_marl.errors import GroundingError, HFAError
 
 PROG = "hfa-marl"
 
@@ -144,7 +144,8 @@ def _key_values(items: Sequence[str] | None, what: str) -> dict[str, Any]:
     return out
 
 
-def _env_kwargs(items: Sequence[str] | None) -> dict[str, Any]:
+def _env_kwargs(items: Sequence[str] | None,
+                n_agents: int | Sequence[int] = ()) -> dict[str, Any]:
     from hfa_marl.envs.config import ForagingConfig
 
     kw = _key_values(items, "--env")
@@ -153,10 +154,12 @@ def _env_kwargs(items: Sequence[str] | None) -> dict[str, Any]:
             raise ValueError(
                 f"--env {bad}=...: use --agents / --ticks instead"
             )
-    try:
-        ForagingConfig.from_kwargs(**kw)
-    except TypeError as err:
-        raise ValueError(str(err)) from None
+    counts = [n_agents] if isinstance(n_agents, int) else list(n_agents) or [None]
+    for n in counts:  # a layout may place agents: check with the counts asked for
+        try:
+            ForagingConfig.from_kwargs(**kw, **({} if n is None else {"n_agents": n}))
+        except TypeError as err:
+            raise ValueError(str(err)) from None
     return kw
 
 
@@ -227,7 +230,6 @@ def _validate(lib: Any) -> int:
     import numpy as np
 
     from hfa_marl.envs.world import ForagingWorld
-    from hfa_marl.errors import GroundingError
     from hfa_marl.groups import Group
 
     problems = 0
@@ -312,14 +314,23 @@ def _make_actor(behavior: str, world: Any, args: argparse.Namespace) -> Any:
                                 turn_rate=cfg.turn_rate, no_food_distance=endgame)
     if behavior == "random":
         return RandomPolicy(len(world.actions), seed=args.seed)
-    return Group(_hfa(behavior, args.library), world, bind=_bindings(args.bind))
+    h = _hfa(behavior, args.library)
+    try:
+        return Group(h, world, bind=_bindings(args.bind))
+    except GroundingError:
+        # a controller: its actions are commands to a team of members
+        from hfa_marl.controllers import Team, TeamRunner
+
+        lib = _library(args.library)
+        team = Team.for_controller(h, world, lib)
+        return TeamRunner(h, team, bind=_bindings(args.bind), library=lib)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from hfa_marl.analysis.plots import animate_run, record_run
     from hfa_marl.envs.world import ForagingWorld
 
-    env = _env_kwargs(args.env)
+    env = _env_kwargs(args.env, args.agents)
     world = ForagingWorld(**env, n_agents=args.agents, max_cycles=args.ticks)
     actor = _make_actor(args.behavior, world, args)
     want_frames = bool(args.gif or args.frames)
@@ -385,7 +396,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     library = None
     if any(b not in BASELINES for b in args.behaviors):
         library = _library(args.library)
-    env = _env_kwargs(args.env)
+    env = _env_kwargs(args.env, args.agents)
     executor, close = (None, lambda: None)
     if args.dask:
         executor, close = _dask_executor(args.dask, args.workers)

@@ -207,3 +207,20 @@ def test_summary_and_table():
     assert table[2].split()[:3] == ["a", "10", "2.00"]
     with pytest.raises(RecordsError, match="no 'wall' field"):
         summarize(recs, value="wall")
+
+
+def test_variants_are_never_pooled_and_layouts_may_place_agents():
+    from hfa_marl.analysis import evaluate
+    from hfa_marl.analysis.records import summarize
+    from hfa_marl.envs.config import Layout
+
+    recs = evaluate("hand-coded", n_agents=10, seeds=[0, 1], ticks=200,
+                    env_kwargs=[{"food_per_patch": 5}, {"food_per_patch": 200}],
+                    max_workers=0, progress=False)
+    rows = summarize(recs)
+    assert len(rows) == 2 and all(r["count"] == 2 for r in rows)
+    lay = Layout(station=(50, 50), patches=((20, 20, 30), (80, 80, 30)),
+                 agents={"positions": [(10, 10), (20, 30), (60, 60)]})
+    recs = evaluate("hand-coded", n_agents=3, seeds=[0], ticks=50,
+                    env_kwargs={"layout": lay}, max_workers=0, progress=False)
+    assert len(recs) == 1

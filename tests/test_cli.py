@@ -207,3 +207,22 @@ def test_demo_on_tiny_settings(tmp_path, capsys):
     assert Image.open(out / "run.gif").format == "GIF"
     records = (out / "records.csv").read_text().splitlines()
     assert len(records) == 1 + 3 * 2  # three behaviors, agent counts 1 and 6
+
+
+def test_run_a_team_controller_and_a_layout_that_places_agents(capsys):
+    assert main(["run", "forage-team", "--agents", "6", "--ticks", "60", "-q"]) == 0
+    assert "forage-team on 6 agents" in capsys.readouterr().out
+    layout = ('layout={"station":[50,50],"patches":[[20,20,30]],'
+              '"agents":{"positions":[[10,10],[30,30]]}}')
+    assert main(["run", "hand-coded", "--agents", "2", "--ticks", "10", "-q",
+                 "--env", layout]) == 0
+    code = main(["run", "hand-coded", "--agents", "3", "--ticks", "10", "-q",
+                 "--env", layout])
+    one_error_line(capsys, code, "places 2 agents but n_agents=3")
+
+
+def test_plot_of_records_with_an_empty_yield_is_one_line(tmp_path, capsys):
+    bad = tmp_path / "e.csv"
+    bad.write_text("behavior,n_agents,seed,yield\nforage,10,0,5\nforage,10,1,\n")
+    code = main(["plot", str(bad), "--out", str(tmp_path / "e.png")])
+    one_error_line(capsys, code, "must be a number")

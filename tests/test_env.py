@@ -713,3 +713,14 @@ def test_render_without_mode_returns_none():
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert env.render() is None
+
+
+def test_overrides_are_checked_against_the_given_config():
+    from hfa_marl.envs.config import ForagingConfig
+
+    w = ForagingWorld(ForagingConfig(arena_size=200), obstacle_radius=60)
+    assert w.config.obstacle_radius == 60
+    with pytest.raises(TypeError, match="unknown parameters"):
+        ForagingWorld(ForagingConfig(), n_agent=3)
+    with pytest.raises(RuntimeError, match="reset"):
+        ForagingWorld(n_agents=3).patch_amounts  # noqa: B018
