@@ -57,7 +57,11 @@ def save_records(records: Iterable[Mapping[str, Any]], path: str | Path) -> Path
     fmt = _format(path)
     rows = [dict(r) for r in records]
     if fmt == ".json":
-        text = json.dumps(rows, indent=1, allow_nan=False, default=_default) + "\n"
+        try:
+            text = json.dumps(rows, indent=1, allow_nan=False, default=_default) + "\n"
+        except (ValueError, TypeError) as err:
+            raise RecordsError(f"{path}: records cannot be written as JSON: {err}") \
+                from None
     else:
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=_columns(rows), lineterminator="\n")
@@ -94,18 +98,22 @@ def _default(v: Any) -> Any:
 _INT = re.compile(r"^[+-]?\d+$")
 
 
-def _cell(text: str) -> Any:
-    if text == "":
-        return None
-    if text in ("True", "False"):
-        return text == "True"
-    if _INT.match(text):
-        return int(text)
+def _column_type(cells: list[str]) -> Any:
+    """How to read one CSV column: a column is numbers (or booleans) only if every
+    non-empty cell is, so a behavior named "True" or a code "007" stays text."""
+    filled = [c for c in cells if c != ""]
+    if not filled:
+        return str
+    if all(c in ("True", "False") for c in filled):
+        return lambda c: c == "True"
+    if all(_INT.match(c) for c in filled):
+        return int
     try:
-        value = float(text)
+        for c in filled:
+            float(c)
     except ValueError:
-        return text
-    return value
+        return str
+    return float
 
 
 def load_records(path: str | Path) -> list[dict[str, Any]]:
@@ -144,15 +152,18 @@ def load_records(path: str | Path) -> list[dict[str, Any]]:
         raise RecordsError(
             f"{path}: line 1: the CSV header has empty or repeated names"
         )
-    out = []
     for lineno, row in enumerate(body, 2):
         if len(row) != len(header):
             raise RecordsError(
                 f"{path}: line {lineno}: {len(row)} cells, but the header has "
                 f"{len(header)} columns"
             )
-        out.append({k: _cell(v) for k, v in zip(header, row, strict=True)})
-    return out
+    readers = [_column_type([row[j] for row in body]) for j in range(len(header))]
+    return [
+        {k: (None if v == "" else read(v))
+         for k, v, read in zip(header, row, readers, strict=True)}
+        for row in body
+    ]
 
 
 def _mean_std(values: list[float]) -> tuple[float, float]:

@@ -224,3 +224,18 @@ def test_variants_are_never_pooled_and_layouts_may_place_agents():
     recs = evaluate("hand-coded", n_agents=3, seeds=[0], ticks=50,
                     env_kwargs={"layout": lay}, max_workers=0, progress=False)
     assert len(recs) == 1
+
+
+def test_csv_columns_keep_their_type(tmp_path):
+    from hfa_marl.analysis.records import RecordsError, load_records, save_records
+
+    rows = [{"behavior": "True", "code": "007", "yield": 3, "x": 0.5, "ok": True},
+            {"behavior": "forage", "code": "abc", "yield": 4, "x": 1, "ok": False}]
+    back = load_records(save_records(rows, tmp_path / "r.csv"))
+    assert [r["behavior"] for r in back] == ["True", "forage"]
+    assert [r["code"] for r in back] == ["007", "abc"]
+    assert [r["yield"] for r in back] == [3, 4]
+    assert [r["x"] for r in back] == [0.5, 1.0]
+    assert [r["ok"] for r in back] == [True, False]
+    with pytest.raises(RecordsError, match="cannot be written as JSON"):
+        save_records([{"yield": float("nan")}], tmp_path / "n.json")
