@@ -118,13 +118,27 @@ def _json_safe(v: Any) -> Any:
     return str(v)
 
 
+def baseline_policy(kind: str, world: Any, *, seed: int | None = None) -> Any:
+    """The scripted baseline ``kind`` (one of :data:`BASELINES`) for ``world``;
+    ``seed`` seeds the random policy."""
+    from hfa_marl.envs.forager import HandCodedForager, RandomPolicy
+
+    if kind == RANDOM:
+        return RandomPolicy(len(world.actions), seed=seed)
+    if kind not in (HAND_CODED, HAND_CODED_ENDGAME):
+        raise ValueError(f"unknown baseline {kind!r}; baselines: {list(BASELINES)}")
+    cfg = world.config
+    endgame = world.no_food_distance if kind == HAND_CODED_ENDGAME else None
+    return HandCodedForager(world.columns, world.actions, capacity=cfg.capacity,
+                            turn_rate=cfg.turn_rate, no_food_distance=endgame)
+
+
 def run_episode(ep: Episode) -> dict[str, Any]:
     """Run one episode and return its record (a dict of JSON-safe values).
 
     ``wall_time`` covers building the world and the behavior, the reset and every
     tick; everything else is a function of ``ep`` alone.
     """
-    from hfa_marl.envs.forager import HandCodedForager, RandomPolicy
     from hfa_marl.envs.world import ForagingWorld
     from hfa_marl.groups import Group
 
@@ -133,14 +147,8 @@ def run_episode(ep: Episode) -> dict[str, Any]:
                           max_cycles=ep.ticks)
     cfg = world.config
     act: Callable[[np.ndarray], np.ndarray]
-    if ep.kind in (HAND_CODED, HAND_CODED_ENDGAME):
-        endgame = world.no_food_distance if ep.kind == HAND_CODED_ENDGAME else None
-        forager = HandCodedForager(world.columns, world.actions, capacity=cfg.capacity,
-                                   turn_rate=cfg.turn_rate, no_food_distance=endgame)
-        forager.reset(ep.n_agents)
-        act = forager.act
-    elif ep.kind == RANDOM:
-        policy = RandomPolicy(len(world.actions), seed=_policy_seed(ep.seed))
+    if ep.kind in BASELINES:
+        policy = baseline_policy(ep.kind, world, seed=_policy_seed(ep.seed))
         policy.reset(ep.n_agents)
         act = policy.act
     else:

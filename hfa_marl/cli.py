@@ -19,11 +19,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from hfa_marl.errors import GroundingError, HFAError
+from hfa_marl.errors import HFAError
 
 PROG = "hfa-marl"
 
-BASELINES = ("hand-coded", "random")  # the same names as hfa_marl.analysis.BASELINES
 
 _EXAMPLES = {
     "demo": """\
@@ -120,8 +119,8 @@ def _library(path: str | None) -> Any:
     return load_library(path)
 
 
-def _hfa(name: str, library: str | None) -> Any:
-    lib = _library(library)
+def _hfa(name: str, library: str | None, lib: Any = None) -> Any:
+    lib = _library(library) if lib is None else lib
     if name not in lib:
         where = library or "the shipped library"
         raise HFAError(
@@ -229,8 +228,8 @@ def _validate(lib: Any) -> int:
     world, parameters bound to ``station``; then run it a few ticks."""
     import numpy as np
 
+    from hfa_marl.controllers import TeamRunner, group_or_team
     from hfa_marl.envs.world import ForagingWorld
-    from hfa_marl.groups import Group
 
     problems = 0
     for name in lib.order():
@@ -240,14 +239,8 @@ def _validate(lib: Any) -> int:
         how = f" (with {pairs})" if bind else ""
         try:
             world = ForagingWorld(n_agents=4, max_cycles=20)
-            try:
-                group: Any = Group(h, world, bind=bind)
-            except GroundingError:
-                # a controller: its actions are commands to a team of members
-                from hfa_marl.controllers import Team, TeamRunner
-
-                group = TeamRunner(h, Team.for_controller(h, world, lib), bind=bind,
-                                   library=lib)
+            group = group_or_team(h, world, bind=bind, library=lib)
+            if isinstance(group, TeamRunner):
                 how = " (as a team controller)"
             obs = world.reset(0)
             group.reset(0)
@@ -303,27 +296,16 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _make_actor(behavior: str, world: Any, args: argparse.Namespace) -> Any:
-    """A Group for a library behavior, or a scripted baseline."""
-    from hfa_marl.envs.forager import HandCodedForager, RandomPolicy
-    from hfa_marl.groups import Group
+    """A Group (or a team, for a controller) for a library behavior, or a scripted
+    baseline."""
+    from hfa_marl.analysis.evaluate import BASELINES, baseline_policy
+    from hfa_marl.controllers import group_or_team
 
-    if behavior in ("hand-coded", "hand-coded-endgame"):
-        cfg = world.config
-        endgame = world.no_food_distance if behavior == "hand-coded-endgame" else None
-        return HandCodedForager(world.columns, world.actions, capacity=cfg.capacity,
-                                turn_rate=cfg.turn_rate, no_food_distance=endgame)
-    if behavior == "random":
-        return RandomPolicy(len(world.actions), seed=args.seed)
-    h = _hfa(behavior, args.library)
-    try:
-        return Group(h, world, bind=_bindings(args.bind))
-    except GroundingError:
-        # a controller: its actions are commands to a team of members
-        from hfa_marl.controllers import Team, TeamRunner
-
-        lib = _library(args.library)
-        team = Team.for_controller(h, world, lib)
-        return TeamRunner(h, team, bind=_bindings(args.bind), library=lib)
+    if behavior in BASELINES:
+        return baseline_policy(behavior, world, seed=args.seed)
+    lib = _library(args.library)
+    return group_or_team(_hfa(behavior, args.library, lib), world,
+                         bind=_bindings(args.bind), library=lib)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -387,7 +369,7 @@ def _dask_executor(address: str, workers: int | None) -> tuple[Any, Callable[[],
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from hfa_marl.analysis.evaluate import evaluate
+    from hfa_marl.analysis.evaluate import BASELINES, evaluate
     from hfa_marl.analysis.records import format_table, save_records, summarize
 
     out = Path(args.out)

@@ -101,6 +101,7 @@ __all__ = [
     "aggregate_name",
     "command_name",
     "controller_commands",
+    "group_or_team",
     "parse_command",
     "resolve_command",
 ]
@@ -144,6 +145,22 @@ class Command(State):
                 f"command {self.name!r}: atomic action {self.behavior!r} takes no "
                 "bindings"
             )
+
+
+def group_or_team(
+    behavior: HFA, world: object, *, bind: Mapping[str, str] | None = None,
+    library: Mapping[str, HFA] | None = None,
+) -> Group | TeamRunner:
+    """Run ``behavior`` on every agent of ``world``: a :class:`Group` for an ordinary
+    behavior, a :class:`TeamRunner` (one team of all agents) for a controller, whose
+    atomic behaviors are commands to a team rather than actions of the world."""
+    try:
+        return Group(behavior, world, bind=bind)
+    except GroundingError:
+        if library is None:
+            raise
+        team = Team.for_controller(behavior, world, library)
+        return TeamRunner(behavior, team, bind=bind, library=library)
 
 
 def command_name(behavior: HFA | str, bindings: Mapping[str, str] | None = None) -> str:
