@@ -471,14 +471,6 @@ class TrainingSession:
         """The examples in force, in the order they were made."""
         return [e for e in self._examples if e.id not in self._removed]
 
-    def add_examples(self, examples: Iterable[Example]) -> None:
-        """Adopt examples made elsewhere (a replayed log, another session)."""
-        for e in examples:
-            ex = Example(**{**asdict(e), "id": self._next_id})
-            self._next_id += 1
-            self._examples.append(ex)
-            self._append({"type": "example", **_example_json(ex)})
-
     # -- autonomy, correction and unlearning ------------------------------------------
 
     def autonomous(self, hfa: HFA | None = None) -> HFA:
@@ -571,8 +563,6 @@ class TrainingSession:
 
     #: neighbourhood of a correction, as a share of each feature's spread
     radius: float = 0.15
-    #: neighbourhood on the features the wrong decision did not test (None: any)
-    radius_elsewhere: float | None = None
     #: whether corrections unlearn (remove the examples behind the mistake)
     unlearn: bool = True
 
@@ -597,17 +587,12 @@ class TrainingSession:
             used = set(range(len(row)))
         x = np.array([e.row() for e in exs], dtype=np.float64)
         spread = np.ptp(x, axis=0)
+        r = self.radius
         out = []
         for e in bad:
             er = e.row()
             near = True
-            for j in range(len(row)):
-                if j in used:
-                    r = self.radius
-                elif self.radius_elsewhere is None:
-                    continue  # the decision did not look at it: it cannot be the cause
-                else:
-                    r = self.radius_elsewhere
+            for j in sorted(used):  # features the decision did not test can't be it
                 a, b = er[j], row[j]
                 if kinds[j] == "categorical":
                     near = a == b
