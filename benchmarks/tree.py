@@ -3,6 +3,9 @@
 Run ``python benchmarks/tree.py``. Timings are the best of several interleaved runs
 (one core, same data for both); accuracy is 10-fold stratified cross-validation on
 scikit-learn's bundled datasets and on one synthetic dataset with an angle column.
+The single-row figures are taken through the estimator (``DecisionTree.apply_one``
+and ``draw``, which delegate to ``tree_``) and on ``tree_`` itself, the path the
+runtimes take.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from _common import machine_line
 from sklearn.datasets import (
     load_breast_cancer,
     load_digits,
@@ -78,6 +82,7 @@ def main() -> None:
     X, y = make_classification(n_samples=15000, n_features=10, n_informative=6,
                                n_redundant=2, n_classes=3, flip_y=0.05, random_state=0)
     Xtest = np.ascontiguousarray(X[5000:])
+    print(machine_line())
     print("Data: make_classification, 10 continuous features, 3 classes, 5% flipped "
           "labels; one core.\n")
 
@@ -123,11 +128,14 @@ def main() -> None:
     rng = np.random.default_rng(0)
     u = float(rng.random())
     single = per_call(lambda: ours.draw(ours.apply_one(row), u), 100_000)
+    compiled = ours.tree_
+    direct = per_call(lambda: compiled.draw(compiled.apply_one(row), u), 100_000)
     apply_only = per_call(lambda: ours.apply_one(row), 100_000)
     ours_one = per_call(lambda: ours.predict(one), 5_000)
     sk_one = per_call(lambda: sk.predict_proba(one), 2_000)
     print("\nSingle row (us per call)")
     print(f"  ours apply_one + draw   {single * 1e6:8.2f}")
+    print(f"  same, on tree_          {direct * 1e6:8.2f}")
     print(f"  ours apply_one          {apply_only * 1e6:8.2f}")
     print(f"  ours predict (1 row)    {ours_one * 1e6:8.2f}")
     print(f"  sklearn predict_proba   {sk_one * 1e6:8.2f}")

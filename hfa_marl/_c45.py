@@ -1,8 +1,13 @@
 """C4.5 (as in Weka's J48) growing and pruning, with pie-slice splits on angles.
 
-Private to :mod:`hfa_marl.tree`, which owns the estimator, the compiled form and the
-file form. The grown tree is a plain graph of :class:`Node`; :func:`compile_tree`
-flattens it into interval tests ``lo <= x < hi``.
+Private to :mod:`hfa_marl.tree`, which owns the estimator and the file form (the
+compiled form is :class:`hfa_marl.compiled.CompiledTree`). The grown tree is a plain
+graph of :class:`GrowNode`; :func:`compile_tree` flattens it into the arrays of
+interval tests ``lo <= x < hi`` that the compiled form takes.
+
+A node's possible splits are :class:`Candidate` values, each holding one of
+:class:`ThresholdSplit`, :class:`ArcSplit` or :class:`CategoricalSplit`;
+:func:`_choose` picks among them by J48's rule.
 
 The tree grows breadth first and scores a whole level at once: each ordered column
 is sorted once at the root, and the level's nodes sit side by side in that order
@@ -17,29 +22,60 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import dataclass
 from statistics import NormalDist
 
 import numpy as np
 
-TWO_PI = 2.0 * math.pi
+from hfa_marl.angles import TWO_PI, wrap_angles
+
 CONTINUOUS, TOROIDAL, CATEGORICAL = 0, 1, 2
 _SMALL = 1e-6  # J48's Utils.SMALL: gains and errors compared with this slack
 _TIE = 1e-12  # gains this close are ties (only rounding can separate them)
 _BLOCK = 1 << 18  # elements per block of the arc pair search
 
 
-def wrap_angles(a: np.ndarray) -> np.ndarray:
-    """Angles into [0, 2pi): ``a - 2pi floor(a / 2pi)``, 2pi clamped to 0.
+@dataclass(frozen=True, slots=True)
+class ThresholdSplit:
+    """``x <= t`` on an ordered column, t between the sorted neighbours
+    ``below < above`` (placed by :meth:`Grower._threshold`)."""
 
-    Written out because it is ~10x faster than ``np.mod``, and the same expression
-    (in Python floats) is used by the single-row walk, so both agree bit for bit.
-    """
-    out = a - TWO_PI * np.floor(a / TWO_PI)
-    out[out >= TWO_PI] = 0.0
-    return out
+    row: int  # the column's row in Grower.XT (an index among the ordered columns)
+    below: float
+    above: float
 
 
-class Node:
+@dataclass(frozen=True, slots=True)
+class ArcSplit:
+    """The interval test ``lo <= x < hi`` of an arc on an angle in [0, 2pi); the
+    first branch is the interval side when ``swap`` is False, else the other."""
+
+    lo: float
+    hi: float
+    swap: bool
+
+
+@dataclass(frozen=True, slots=True)
+class CategoricalSplit:
+    """One branch per value seen at the node, in sorted order."""
+
+    values: tuple[float, ...]
+
+
+Split = ThresholdSplit | ArcSplit | CategoricalSplit
+
+
+@dataclass(frozen=True, slots=True)
+class Candidate:
+    """An attribute's best split at a node, with the scores J48 chooses by."""
+
+    gain: float  # MDL-corrected for thresholds and arcs
+    split_info: float
+    feature: int
+    split: Split
+
+
+class GrowNode:
     """A node of the grown tree.
 
     A binary node tests ``lo <= x < hi`` on ``feature``; the interval side is
@@ -60,7 +96,7 @@ class Node:
         self.hi = math.inf
         self.swap = False
         self.values: np.ndarray | None = None
-        self.children: list[Node] = []
+        self.children: list[GrowNode] = []
         self.est = 0.0  # estimated errors, set by Pruner.prune
 
     def make_leaf(self) -> None:
@@ -98,14 +134,14 @@ class Grower:
 
     # -- growing ------------------------------------------------------------------
 
-    def grow(self) -> Node:
+    def grow(self) -> GrowNode:
         """Breadth first: the nodes of a level are scored together.
 
         ``order`` holds, for every ordered column, the rows of the level's nodes,
         node after node (same segments in every column), each segment sorted by
         value; the next level's order is a stable sort of it by child.
         """
-        root = Node(np.arange(self.N), np.bincount(self.y, minlength=self.K))
+        root = GrowNode(np.arange(self.N), np.bincount(self.y, minlength=self.K))
         level = [(root, frozenset())] if self._splittable(root) else []
         order = np.argsort(self.XT, axis=1, kind="stable")
         while level:
@@ -118,7 +154,8 @@ class Grower:
                 parts = self._apply_split(node, best)
                 below = used | {node.feature} if node.values is not None else used
                 for part in parts:
-                    child = Node(part, np.bincount(self.y[part], minlength=self.K))
+                    child = GrowNode(part, np.bincount(self.y[part],
+                                                       minlength=self.K))
                     node.children.append(child)
                     if self._splittable(child):
                         nxt.append((child, below))
@@ -132,17 +169,17 @@ class Grower:
             level = nxt
         return root
 
-    def root_candidates(self) -> list[tuple]:
-        """Every attribute's best split at the root, (gain, split info, feature,
-        payload): what :func:`_choose` picks from (for tests and inspection)."""
-        root = Node(np.arange(self.N), np.bincount(self.y, minlength=self.K))
+    def root_candidates(self) -> list[Candidate]:
+        """Every attribute's best split at the root: what :func:`_choose` picks
+        from (for tests and inspection)."""
+        root = GrowNode(np.arange(self.N), np.bincount(self.y, minlength=self.K))
         if not self._splittable(root):
             return []
         order = np.argsort(self.XT, axis=1, kind="stable")
         return self._score([(root, frozenset())], order)[0]
 
-    def _score(self, level: list[tuple[Node, frozenset]], order: np.ndarray
-               ) -> list[list[tuple]]:
+    def _score(self, level: list[tuple[GrowNode, frozenset]], order: np.ndarray
+               ) -> list[list[Candidate]]:
         """Candidate splits of each node of a level (segments of ``order``)."""
         sizes = np.array([len(nd.rows) for nd, _ in level])
         starts = np.zeros(len(level), dtype=np.int64)
@@ -166,13 +203,13 @@ class Grower:
                         cands[j].append(cat)
         return cands
 
-    def _splittable(self, node: Node) -> bool:
+    def _splittable(self, node: GrowNode) -> bool:
         n = len(node.rows)
         return n >= 2 * self.ms and int(node.counts.max()) < n
 
     def _thresholds(self, order: np.ndarray, sizes: np.ndarray, starts: np.ndarray,
                     counts: np.ndarray, e_tot: np.ndarray, cmin: np.ndarray
-                    ) -> list[list[tuple]]:
+                    ) -> list[list[Candidate]]:
         """Best MDL-corrected cut of every continuous column at every node of a level.
 
         A cut after position i of a node's segment leaves nl = i + 1 cases on the
@@ -180,7 +217,7 @@ class Grower:
         (their number is T) and keeps the first best by gain.
         """
         S = len(sizes)
-        out: list[list[tuple]] = [[] for _ in range(S)]
+        out: list[list[Candidate]] = [[] for _ in range(S)]
         if not len(self.cont_rows):
             return out
         o = order if self.all_cont else order[self.cont_rows]
@@ -228,7 +265,7 @@ class Grower:
             self.ord_cols[rows].tolist(), rows.tolist(), V[q, i].tolist(),
             V[q, i + 1].tolist(), strict=True,
         ):
-            out[jj].append((g, sp, f, ("t", r, a, b)))
+            out[jj].append(Candidate(g, sp, f, ThresholdSplit(r, a, b)))
         return out
 
     def _threshold(self, r: int, a: float, b: float) -> float:
@@ -241,7 +278,7 @@ class Grower:
         return float(full[np.searchsorted(full, mid, side="right") - 1])
 
     def _arc(self, r: int, o: np.ndarray, counts: np.ndarray, n: int, e_tot: float,
-             c: int) -> tuple | None:
+             c: int) -> Candidate | None:
         """Best arc against its complement on toroidal column ``r``, or None.
 
         Cuts sit in the gaps between distinct sorted angles, the wrap gap included;
@@ -337,8 +374,8 @@ class Grower:
         first_inside = (nin, q_in, key(ga, gb)) <= (n - nin, q_out, key(gb, ga))
         s0, s1 = (sa, sb) if first_inside else (sb, sa)  # first branch: (s0, s1]
         lo_, hi_ = float(np.nextafter(s0, np.inf)), float(np.nextafter(s1, np.inf))
-        payload = ("a", lo_, hi_, False) if lo_ < hi_ else ("a", hi_, lo_, True)
-        return (corrected, split, int(self.ord_cols[r]), payload)
+        arc = ArcSplit(lo_, hi_, False) if lo_ < hi_ else ArcSplit(hi_, lo_, True)
+        return Candidate(corrected, split, int(self.ord_cols[r]), arc)
 
     @staticmethod
     def _cut(u: np.ndarray, w: np.ndarray, g: int, full: np.ndarray) -> float:
@@ -359,7 +396,7 @@ class Grower:
         return float(vals[ok[-1]])
 
     def _categorical(self, j: int, rows: np.ndarray, n: int, e_tot: float
-                     ) -> tuple | None:
+                     ) -> Candidate | None:
         yr = self.y[rows]
         vals, inv = np.unique(self.X[rows, j], return_inverse=True)
         nv = len(vals)
@@ -374,18 +411,18 @@ class Grower:
             gain = 0.0
         p = bag / n
         split = float(-(p * np.log2(p)).sum())
-        return (float(gain), split, j, ("c", vals))
+        return Candidate(float(gain), split, j, CategoricalSplit(tuple(vals.tolist())))
 
-    def _apply_split(self, node: Node, best: tuple) -> list[np.ndarray]:
-        node.feature = best[2]
-        payload = best[3]
-        if payload[0] == "c":
-            node.values = payload[1]
-        elif payload[0] == "t":
-            t = self._threshold(*payload[1:])
+    def _apply_split(self, node: GrowNode, best: Candidate) -> list[np.ndarray]:
+        node.feature = best.feature
+        split = best.split
+        if isinstance(split, CategoricalSplit):
+            node.values = np.array(split.values, dtype=np.float64)
+        elif isinstance(split, ThresholdSplit):
+            t = self._threshold(split.row, split.below, split.above)
             node.lo, node.hi = -math.inf, float(np.nextafter(t, np.inf))
         else:
-            node.lo, node.hi, node.swap = payload[1], payload[2], payload[3]
+            node.lo, node.hi, node.swap = split.lo, split.hi, split.swap
         return route(node, node.rows, self.X)
 
 
@@ -396,23 +433,23 @@ def _before(cum: np.ndarray, starts: np.ndarray) -> np.ndarray:
     return out
 
 
-def _choose(cands: list[tuple]) -> tuple | None:
+def _choose(cands: list[Candidate]) -> Candidate | None:
     """J48's attribute choice: the best gain ratio among candidates with at least
     the average gain (and split information above 1e-3); attribute order breaks
-    ties. A candidate is (gain, split info, feature, payload)."""
+    ties (the first of equal ratios wins)."""
     if not cands:
         return None
-    cands.sort(key=lambda t: t[2])
-    avg = sum(t[0] for t in cands) / len(cands)
+    cands.sort(key=lambda c: c.feature)
+    avg = sum(c.gain for c in cands) / len(cands)
     best, best_ratio = None, 0.0
     for cand in cands:
-        gain, split = cand[0], cand[1]
+        gain, split = cand.gain, cand.split_info
         if gain >= avg - 1e-3 and split > 1e-3 and gain / split > best_ratio + _SMALL:
             best, best_ratio = cand, gain / split
     return best
 
 
-def route(node: Node, rows: np.ndarray, X: np.ndarray, grow_values: bool = False
+def route(node: GrowNode, rows: np.ndarray, X: np.ndarray, grow_values: bool = False
           ) -> list[np.ndarray]:
     """Split ``rows`` (indices into ``X``) among ``node``'s branches, in order.
 
@@ -433,7 +470,8 @@ def route(node: Node, rows: np.ndarray, X: np.ndarray, grow_values: bool = False
             allv = np.union1d(vals, new)
             kids = {float(v): ch for v, ch in zip(vals, node.children, strict=True)}
             node.values = allv
-            node.children = [kids.get(float(v)) or Node(rows[:0], np.zeros(0, np.int64))
+            node.children = [kids.get(float(v))
+                             or GrowNode(rows[:0], np.zeros(0, np.int64))
                              for v in allv]
             vals = allv
     parts = [rows[:0]] * len(vals)
@@ -483,7 +521,7 @@ class Pruner:
     def _counts(self, rows: np.ndarray) -> list[float]:
         return np.bincount(self.y[rows], minlength=self.K).tolist()
 
-    def est_branch(self, node: Node, extra: np.ndarray) -> float:
+    def est_branch(self, node: GrowNode, extra: np.ndarray) -> float:
         """Estimated errors of ``node``'s subtree on its own cases plus ``extra``."""
         if len(extra) == 0:
             return node.est
@@ -499,7 +537,7 @@ class Pruner:
             total += self.est_dist(self._counts(p))
         return total
 
-    def collapse(self, node: Node) -> None:
+    def collapse(self, node: GrowNode) -> None:
         """Make a leaf of each subtree that fits its cases no better than a leaf."""
         errors: dict[int, float] = {}
         order, stack = [], [node]
@@ -520,7 +558,7 @@ class Pruner:
             else:
                 stack.extend(nd.children)
 
-    def redistribute(self, node: Node, rows: np.ndarray) -> None:
+    def redistribute(self, node: GrowNode, rows: np.ndarray) -> None:
         node.rows = rows
         node.counts = np.bincount(self.y[rows], minlength=self.K)
         if node.feature >= 0:
@@ -528,7 +566,7 @@ class Pruner:
             for ch, p in zip(node.children, parts, strict=True):
                 self.redistribute(ch, p)
 
-    def prune(self, node: Node) -> float:
+    def prune(self, node: GrowNode) -> float:
         """Prune bottom-up; the subtree's estimated errors afterwards."""
         if node.feature < 0:
             node.est = self.est_dist(node.counts.tolist())
@@ -556,7 +594,7 @@ class Pruner:
         return node.est
 
 
-def depth_of(node: Node) -> int:
+def depth_of(node: GrowNode) -> int:
     stack, deepest = [(node, 0)], 0
     while stack:
         nd, d = stack.pop()
@@ -583,7 +621,7 @@ class deep_recursion:
         sys.setrecursionlimit(self.old)
 
 
-def compile_tree(root: Node, K: int) -> dict[str, np.ndarray]:
+def compile_tree(root: GrowNode, K: int) -> dict[str, np.ndarray]:
     """Flatten into interval-test arrays (layout: preorder, first branch first).
 
     A categorical node becomes a chain of equality tests ``[v, nextafter(v))`` whose
@@ -614,7 +652,7 @@ def compile_tree(root: Node, K: int) -> dict[str, np.ndarray]:
         counts.append(c)
         return i
 
-    def emit(node: Node, fallback: np.ndarray) -> int:
+    def emit(node: GrowNode, fallback: np.ndarray) -> int:
         own = node.counts if node.counts.sum() > 0 else fallback
         if node.feature < 0:
             return new_leaf(own)

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from hfa_marl.angles import TWO_PI, wrap_angle
 from hfa_marl.features import DONE
 from hfa_marl.model import HFA, Constant, Function, Tree
 
@@ -47,7 +48,6 @@ __all__ = [
     "tree_to_text",
 ]
 
-TWO_PI = 2.0 * math.pi
 _CATEGORICAL, _TOROIDAL = "categorical", "toroidal"
 
 Intervals = list[tuple[float, float]]  # disjoint, sorted, half-open [lo, hi)
@@ -115,14 +115,9 @@ def _minus(a: Intervals, lo: float, hi: float) -> Intervals:
     return out
 
 
-def _wrap(a: float) -> float:
-    a = a - TWO_PI * math.floor(a / TWO_PI)
-    return 0.0 if a >= TWO_PI else a
-
-
 def _signed(a: float, *, end: bool) -> float:
     """An angle of [0, 2pi] in [-pi, pi) (an arc's end may be +pi)."""
-    s = _wrap(a)
+    s = wrap_angle(a)
     s = s - TWO_PI if s >= math.pi else s
     if end and s == -math.pi:
         return math.pi
@@ -254,9 +249,9 @@ class _Walk:
     """Root-to-leaf walk of a compiled tree, keeping the allowed values per column."""
 
     def __init__(self, tree: Any, feature_names: Sequence[str] | None):
-        self.tree = tree
+        self.tree = tree.tree_  # the CompiledTree
         self.names = _names(tree, feature_names)
-        self.kinds = [str(k) for k in tree.kinds_]
+        self.kinds = list(self.tree.kinds)
         self.done_col = len(self.names) - 1 if self.names[-1] == DONE else -1
 
     def text(self, j: int, ivs: Intervals) -> str | None:
@@ -271,12 +266,17 @@ class _Walk:
                  ) -> list[tuple[int, int, list[Intervals]]]:
         """(column, child, allowed) for the inside and outside branch of node ``i``."""
         t = self.tree
-        f = int(t.node_feature_[i])
-        lo, hi = float(t.node_lo_[i]), float(t.node_hi_[i])
+        f = int(t.feature[i])
+        lo, hi = float(t.lo[i]), float(t.hi[i])
+        inside, outside = t.children(i)
         a_in, a_out = list(allowed), list(allowed)
         a_in[f] = _intersect(allowed[f], lo, hi)
         a_out[f] = _minus(allowed[f], lo, hi)
-        return [(f, int(t.node_inside_[i]), a_in), (f, int(t.node_outside_[i]), a_out)]
+        return [(f, inside, a_in), (f, outside, a_out)]
+
+    def leaf(self, i: int) -> int:
+        """The leaf id of leaf node ``i``."""
+        return int(self.tree.leaf[i])
 
     def start(self) -> list[Intervals]:
         return [_domain(k) for k in self.kinds]
@@ -289,22 +289,23 @@ def tree_rules(tree: Any, feature_names: Sequence[str] | None = None) -> list[Ru
     last column when one name short).
     """
     w = _Walk(tree, feature_names)
+    ct = w.tree
     rules: list[Rule] = []
     # iterative DFS, inside branch first, so rules come out in tree order
     stack: list[tuple[int, list[Intervals]]] = [(0, w.start())]
     while stack:
         i, allowed = stack.pop()
-        if int(tree.node_feature_[i]) >= 0:
+        if not ct.is_leaf(i):
             stack.extend((c, a) for _, c, a in reversed(w.branches(i, allowed)))
             continue
-        leaf = int(tree.node_leaf_[i])
+        leaf = w.leaf(i)
         texts = (w.text(j, ivs) for j, ivs in enumerate(allowed))
         rules.append(Rule(
             leaf=leaf,
             conditions=tuple(t for t in texts if t is not None),
-            counts=tuple(float(c) for c in tree.leaf_counts_[leaf]),
-            proba=tuple(float(p) for p in tree.leaf_proba_[leaf]),
-            plurality=int(tree.leaf_plurality_[leaf]),
+            counts=tuple(float(c) for c in ct.counts[leaf]),
+            proba=tuple(float(p) for p in ct.proba[leaf]),
+            plurality=int(ct.plurality[leaf]),
             possible=w.possible(allowed),
             intervals=tuple(tuple(ivs) for ivs in allowed),
         ))
@@ -324,15 +325,16 @@ def tree_to_text(
     of categorical tests reads ``flag = 0``, ``flag = 1``, ``flag not in {0, 1}``).
     """
     w = _Walk(tree, feature_names)
+    ct = w.tree
     classes = [str(c) for c in (tree.classes_ if class_names is None else class_names)]
     lines: list[str] = []
 
     def walk(i: int, allowed: list[Intervals], depth: int) -> None:
         pad = indent * depth
-        if int(tree.node_feature_[i]) < 0:
-            leaf = int(tree.node_leaf_[i])
-            counts = [float(c) for c in tree.leaf_counts_[leaf]]
-            best = classes[int(tree.leaf_plurality_[leaf])]
+        if ct.is_leaf(i):
+            leaf = w.leaf(i)
+            counts = [float(c) for c in ct.counts[leaf]]
+            best = classes[int(ct.plurality[leaf])]
             shown = ", ".join(f"{classes[k]} {_num(c)}"
                               for k, c in enumerate(counts) if c)
             lines.append(f"{pad}-> {best}  [{shown}]")
@@ -379,14 +381,15 @@ def tree_outline(
 ) -> TreeNode:
     """The tree as nested :class:`TreeNode` (each test on its own: ``x <= 2.5``)."""
     w = _Walk(tree, feature_names)
+    ct = w.tree
     classes = [str(c) for c in (tree.classes_ if class_names is None else class_names)]
 
     def build(i: int, allowed: list[Intervals]) -> TreeNode:
-        if int(tree.node_feature_[i]) < 0:
-            leaf = int(tree.node_leaf_[i])
+        if ct.is_leaf(i):
+            leaf = w.leaf(i)
             return TreeNode(None, leaf=leaf,
-                            label=classes[int(tree.leaf_plurality_[leaf])],
-                            counts=tuple(float(c) for c in tree.leaf_counts_[leaf]))
+                            label=classes[int(ct.plurality[leaf])],
+                            counts=tuple(float(c) for c in ct.counts[leaf]))
         (f, yes, a_yes), (_, no, a_no) = w.branches(i, allowed)
         live_yes, live_no = w.possible(a_yes), w.possible(a_no)
         if live_yes != live_no:

@@ -11,13 +11,14 @@ pessimistic pruning with subtree raising) over three kinds of column:
   angle by a constant (in fit and predict data alike) gives the same tree shape and
   the same predictions.
 
-Once fitted (or read back with :meth:`DecisionTree.from_dict`), a tree is a set of
-flat arrays of interval tests ``lo <= x < hi`` (the compiled form), walked in batches
-by :meth:`~DecisionTree.apply` and one row at a time by
-:meth:`~DecisionTree.apply_one`. Leaves keep class counts; :meth:`~DecisionTree.draw`
-turns a leaf and a uniform number into a class in proportion to them.
+Once fitted (or read back with :meth:`DecisionTree.from_dict`), the tree is one
+:class:`~hfa_marl.compiled.CompiledTree` in ``tree_``: flat arrays of interval tests
+``lo <= x < hi``, walked in batches (:meth:`~DecisionTree.apply`) and one row at a
+time (:meth:`~DecisionTree.apply_one`). Leaves keep class counts;
+:meth:`~DecisionTree.draw` turns a leaf and a uniform number into a class in
+proportion to them.
 
-Choices beyond J48 (the C4.5 rules are in ``/work/shared/notes/c45.md``):
+Choices beyond J48 (whose rules are those of C4.5 Release 8 and Weka's ``J48``):
 
 - Arcs: cuts are tried only in gaps between different classes; T in the MDL
   correction counts every pair of cuts leaving MinSplit cases a side. Gain ties go
@@ -32,65 +33,192 @@ Choices beyond J48 (the C4.5 rules are in ``/work/shared/notes/c45.md``):
   ancestor's counts.
 - ``prune=False`` skips collapsing as well as pruning.
 - ``random_state`` may be a Generator; the file form then stores null.
+
+The estimator follows scikit-learn's contract without importing it (scikit-learn is
+not a dependency): keyword-only hyperparameters stored by ``__init__``,
+``get_params`` / ``set_params``, ``score``, and the classifier tags. scikit-learn >=
+1.6 reads ``__sklearn_tags__`` (``is_classifier`` asks ``get_tags``, which no longer
+falls back to anything else); older releases read ``_estimator_type``. With both,
+``clone``, ``is_classifier``, ``cross_val_score`` (stratified folds) and
+``GridSearchCV`` work on 1.5.2, 1.6.1 and 1.9.1 (``tests/test_sklearn_compat.py``).
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 import numbers
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
 from hfa_marl import _c45
+from hfa_marl.compiled import CompiledTree, as_matrix
 from hfa_marl.errors import NotFittedError, ValidationError
 from hfa_marl.features import KINDS, FeatureKind
 
 FORMAT = "hfa-marl/decision-tree"
 VERSION = 1
-_CHUNK = 16384  # rows per batch of the level-by-level walk: stays in cache
+_NOT_FITTED = ("This DecisionTree is not fitted yet: call fit(X, y) first, or build "
+               "one with DecisionTree.from_dict or DecisionTree.constant.")
 _CODE = {"continuous": _c45.CONTINUOUS, "toroidal": _c45.TOROIDAL,
          "categorical": _c45.CATEGORICAL}
-_TWO_PI = _c45.TWO_PI
-_PARAMS = ("stochastic", "min_leaf", "confidence", "prune", "random_state")
+
+
+# -- parameter rules ------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Rule:
+    """One accepted form of a parameter value, as the error message names it."""
+
+    text: str
+    test: Callable[[Any], bool]
+    in_file: bool = True  # whether the file form can store it
+
+
+@dataclass(frozen=True)
+class _Constraint:
+    """What one parameter may be: any of its rules."""
+
+    rules: tuple[_Rule, ...]
+
+    def describe(self, in_file: bool = False) -> str:
+        """``"None, an int >= 0 or a numpy Generator"``."""
+        texts = [r.text for r in self.rules if r.in_file or not in_file]
+        return texts[0] if len(texts) == 1 else (
+            ", ".join(texts[:-1]) + " or " + texts[-1])
+
+    def allows(self, value: Any, in_file: bool = False) -> bool:
+        return any(r.test(value) for r in self.rules if r.in_file or not in_file)
+
+    def check(self, name: str, value: Any) -> None:
+        """Raise scikit-learn's message unless ``value`` is allowed."""
+        if not self.allows(value):
+            raise ValidationError(
+                f"The {name!r} parameter of DecisionTree must be {self.describe()}. "
+                f"Got {value!r} instead."
+            )
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool | np.bool_)
+
+
+def _int_at_least(low: int) -> _Rule:
+    return _Rule(f"an int >= {low}", lambda v: _is_int(v) and v >= low)
+
+
+def _is_kinds(v: Any) -> bool:
+    return not isinstance(v, str | bytes) and isinstance(v, Sequence | np.ndarray)
+
+
+_NONE = _Rule("None", lambda v: v is None)
+_BOOL = _Rule("a bool", lambda v: isinstance(v, bool | np.bool_))
+_COUNT = _Constraint((_int_at_least(0),))  # constant's n_features
+
+
+# -- the estimator --------------------------------------------------------------------
 
 
 class DecisionTree:
     """C4.5 decision tree with categorical, continuous and toroidal columns.
 
-    Parameters (checked in :meth:`fit`):
+    Parameters
+    ----------
+    kinds : sequence of {"continuous", "categorical", "toroidal"}, default=None
+        The kind of each column; None means all continuous.
+    stochastic : bool, default=False
+        :meth:`predict` draws each answer in proportion to the leaf's class counts
+        (with ``rng_``, a Generator seeded by ``random_state``) instead of answering
+        with the plurality class. A behavior demonstrated with hesitations keeps
+        them this way.
+    min_leaf : int, default=2
+        J48's minimum number of cases per branch (MINOBJS).
+    confidence : float in (0, 0.5], default=0.25
+        J48's pruning confidence CF; smaller prunes more.
+    prune : bool, default=True
+        Collapse and prune (J48's defaults) after growing; False keeps the grown
+        tree as it is.
+    random_state : None, int >= 0 or numpy Generator, default=None
+        Seeds ``rng_`` for stochastic predictions. The file form stores an int and
+        null otherwise.
 
-    - ``kinds``: a feature kind per column (``"continuous"``, ``"categorical"``,
-      ``"toroidal"``); None means all continuous.
-    - ``stochastic``: :meth:`predict` draws each answer in proportion to the leaf's
-      class counts (with ``rng_``, a Generator seeded by ``random_state``) instead of
-      answering with the plurality class.
-    - ``min_leaf``: J48's minimum number of cases per branch (MINOBJS).
-    - ``confidence``: J48's pruning confidence CF, in (0, 0.5]; smaller prunes more.
-    - ``prune``: collapse and prune (J48 defaults) after growing; False keeps the
-      grown tree as it is.
+    Parameters are only stored here; :meth:`fit` checks them (the rules are
+    declared once, in ``_parameter_constraints``). A categorical value not seen at
+    a node during training goes to a default leaf holding that node's own class
+    counts.
 
-    A categorical value not seen at a node during training goes to a default leaf
-    holding that node's own class counts.
+    Attributes
+    ----------
+    classes_ : ndarray of shape (n_classes,)
+        The sorted labels; class indices (leaf counts, :meth:`draw`) refer to it.
+    kinds_ : tuple of str
+        The kind of each column.
+    n_features_in_ : int
+        The number of columns.
+    tree_ : CompiledTree
+        The compiled tree (node and leaf arrays, the walks, the draws).
+    rng_ : numpy.random.Generator
+        The generator of stochastic :meth:`predict`.
+    n_nodes_, n_leaves_, depth_ : int
+        ``tree_.n_nodes``, ``tree_.n_leaves``, ``tree_.depth``.
+    used_features_ : tuple of int
+        ``tree_.used_features``: the columns some test reads.
+
+    See Also
+    --------
+    hfa_marl.compiled.CompiledTree : The compiled form and its walks.
+
+    Examples
+    --------
+    >>> from hfa_marl.tree import DecisionTree
+    >>> X = [[0.1, 0.0], [0.2, 1.0], [0.3, 0.0], [0.9, 1.0], [0.8, 0.0], [0.7, 1.0]]
+    >>> tree = DecisionTree(kinds=["continuous", "categorical"], min_leaf=1)
+    >>> tree.fit(X, ["a", "a", "a", "b", "b", "b"]).predict([[0.25, 1.0]]).tolist()
+    ['a']
+    >>> tree.n_leaves_, tree.tree_.used_features
+    (2, (0,))
 
     A fixed tree is written by hand in the file form and read with
-    :meth:`from_dict`. Toroidal tests there are on angles already in [0, 2pi)::
+    :meth:`from_dict`. Toroidal tests there are on angles already in [0, 2pi):
 
-        DecisionTree.from_dict({
-            "classes": ["go", "stop"],
-            "kinds": ["continuous"],
-            "nodes": [
-                {"feature": 0, "lo": "-inf", "hi": 1.0, "inside": 1, "outside": 2},
-                {"leaf": 0},
-                {"leaf": 1},
-            ],
-            "leaves": [[1, 0], [0, 1]],
-        })  # x0 < 1.0: "go", else "stop"
+    >>> stop = DecisionTree.from_dict({
+    ...     "classes": ["go", "stop"],
+    ...     "kinds": ["continuous"],
+    ...     "nodes": [
+    ...         {"feature": 0, "lo": "-inf", "hi": 1.0, "inside": 1, "outside": 2},
+    ...         {"leaf": 0},
+    ...         {"leaf": 1},
+    ...     ],
+    ...     "leaves": [[1, 0], [0, 1]],
+    ... })  # x0 < 1.0: "go", else "stop"
+    >>> stop.predict([[0.5], [2.0]]).tolist()
+    ['go', 'stop']
 
     :meth:`constant` builds the single-leaf tree that always answers one label.
     """
+
+    #: Each parameter's rule, used by :meth:`fit`, :meth:`from_dict` and
+    #: :meth:`constant`; its keys are the parameters, in ``__init__``'s order.
+    _parameter_constraints: ClassVar[dict[str, _Constraint]] = {
+        "kinds": _Constraint((_NONE, _Rule(
+            f"a sequence with a kind per column, each one of {list(KINDS)}",
+            _is_kinds))),
+        "stochastic": _Constraint((_BOOL,)),
+        "min_leaf": _Constraint((_int_at_least(1),)),
+        "confidence": _Constraint((_Rule(
+            "a float in (0, 0.5]",
+            lambda v: isinstance(v, numbers.Real)
+            and not isinstance(v, bool | np.bool_) and 0 < v <= 0.5),)),
+        "prune": _Constraint((_BOOL,)),
+        "random_state": _Constraint((_NONE, _int_at_least(0), _Rule(
+            "a numpy Generator", lambda v: isinstance(v, np.random.Generator),
+            in_file=False))),
+    }
+    #: scikit-learn < 1.6 recognises a classifier by this (later ones by the tags)
+    _estimator_type = "classifier"
 
     def __init__(
         self,
@@ -109,8 +237,58 @@ class DecisionTree:
         self.prune = prune
         self.random_state = random_state
 
-    def get_params(self) -> dict[str, Any]:
-        return {"kinds": self.kinds, **{p: getattr(self, p) for p in _PARAMS}}
+    def _fitted(self) -> CompiledTree:
+        """``tree_``, or a NotFittedError (an AttributeError, so ``hasattr`` works)."""
+        try:
+            return self.tree_
+        except AttributeError:
+            raise NotFittedError(_NOT_FITTED) from None
+
+    # -- parameters (scikit-learn's protocol) -------------------------------------
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The hyperparameters, as passed to ``__init__``.
+
+        Parameters
+        ----------
+        deep : bool, default=True
+            Ignored (the tree holds no sub-estimators); there for scikit-learn.
+
+        Returns
+        -------
+        dict
+            Parameter name to value.
+        """
+        return {name: getattr(self, name) for name in self._parameter_constraints}
+
+    def set_params(self, **params: Any) -> DecisionTree:
+        """Set hyperparameters by name (checked by the next :meth:`fit`).
+
+        Parameters
+        ----------
+        **params
+            Parameter names and values.
+
+        Returns
+        -------
+        DecisionTree
+            ``self``.
+
+        Raises
+        ------
+        ValidationError
+            (a ValueError) naming the valid parameters, for an unknown name.
+        """
+        valid = list(self._parameter_constraints)
+        for name in params:
+            if name not in self._parameter_constraints:
+                raise ValidationError(
+                    f"Invalid parameter {name!r} for DecisionTree. Valid parameters "
+                    f"are: {valid}."
+                )
+        for name, value in params.items():
+            setattr(self, name, value)
+        return self
 
     def __repr__(self) -> str:
         defaults = DecisionTree().get_params()
@@ -118,18 +296,38 @@ class DecisionTree:
                          if repr(v) != repr(defaults[k]))
         return f"DecisionTree({args})"
 
+    def __sklearn_tags__(self) -> Any:
+        """scikit-learn's (>= 1.6) description: a classifier that needs ``y``.
+
+        Only scikit-learn calls this, so importing it here costs nothing otherwise.
+        """
+        from sklearn.utils import ClassifierTags, Tags, TargetTags
+
+        return Tags(estimator_type="classifier",
+                    target_tags=TargetTags(required=True),
+                    classifier_tags=ClassifierTags())
+
     # -- fitting ------------------------------------------------------------------
 
     def fit(self, X: Any, y: Any) -> DecisionTree:
-        """Grow (and by default prune) a tree on rows ``X`` and labels ``y``."""
-        for name in _PARAMS:
-            problem = _param_problem(name, getattr(self, name))
-            if problem:
-                raise ValidationError(
-                    f"The {name!r} parameter of DecisionTree must be {problem}. "
-                    f"Got {getattr(self, name)!r} instead."
-                )
-        X = _as_matrix(X)
+        """Grow (and by default prune) a tree on rows ``X`` and labels ``y``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_rows, n_features)
+            Finite numbers (no missing values); categorical columns hold codes,
+            toroidal columns angles in radians, any range.
+        y : array-like of shape (n_rows,)
+            Labels that sort (all strings, or all numbers, ...).
+
+        Returns
+        -------
+        DecisionTree
+            ``self``, fitted. Refitting on the same data gives the same tree.
+        """
+        for name, rule in self._parameter_constraints.items():
+            rule.check(name, getattr(self, name))
+        X = as_matrix(X)
         n, d = X.shape
         if n == 0:
             raise ValueError("DecisionTree.fit needs at least one example; X has 0 "
@@ -160,7 +358,7 @@ class DecisionTree:
         arrays = _c45.learn(X, codes.reshape(-1), [_CODE[k] for k in kinds],
                             len(classes), self.min_leaf, float(self.confidence),
                             bool(self.prune))
-        self._install(classes, kinds, arrays)
+        self._install(classes, CompiledTree(kinds, **arrays))
         return self
 
     @classmethod
@@ -171,10 +369,27 @@ class DecisionTree:
         n_features: int,
         kinds: Sequence[str | FeatureKind] | None = None,
     ) -> DecisionTree:
-        """A fitted single-leaf tree that always answers ``label`` (e.g. "stay put")."""
-        if not isinstance(n_features, numbers.Integral) or n_features < 0:
+        """A fitted single-leaf tree that always answers ``label`` (e.g. "stay put").
+
+        Parameters
+        ----------
+        classes : sequence
+            The labels (sorted and made unique here).
+        label : object
+            One of ``classes``: the answer.
+        n_features : int >= 0
+            The number of columns it takes (and ignores).
+        kinds : sequence of str, default=None
+            As in the constructor; None means all continuous.
+
+        Returns
+        -------
+        DecisionTree
+        """
+        if not _COUNT.allows(n_features):
             raise ValidationError(
-                f"constant: n_features must be an int >= 0; got {n_features!r}"
+                f"constant: n_features must be {_COUNT.describe()}; got "
+                f"{n_features!r}"
             )
         try:
             values = np.unique(np.asarray(list(classes))).tolist()
@@ -193,242 +408,233 @@ class DecisionTree:
             "leaves": [[1.0 if v == label else 0.0 for v in values]],
         }, where="constant")
 
-    def _install(self, classes: np.ndarray, kinds: list[str],
-                 arrays: Mapping[str, np.ndarray]) -> None:
-        """Set the compiled form and everything derived from it."""
+    def _install(self, classes: np.ndarray, tree: CompiledTree) -> None:
+        """Set the fitted state: the labels, the compiled tree, the generator."""
         self.classes_ = classes
-        self.kinds_ = tuple(kinds)
-        self.n_features_in_ = len(kinds)
-        self.node_feature_ = arrays["feature"]
-        self.node_lo_ = arrays["lo"]
-        self.node_hi_ = arrays["hi"]
-        self.node_inside_ = arrays["inside"]
-        self.node_outside_ = arrays["outside"]
-        self.node_leaf_ = arrays["leaf"]
-        counts = arrays["counts"]
-        self.leaf_counts_ = counts
-        self.leaf_proba_ = counts / counts.sum(axis=1, keepdims=True)
-        # clipped so rounding never makes the cdf decrease; last column exactly 1
-        cdf = np.minimum(np.cumsum(self.leaf_proba_, axis=1), 1.0)
-        cdf[:, -1] = 1.0
-        self.leaf_cdf_ = cdf
-        self.leaf_plurality_ = np.argmax(self.leaf_proba_, axis=1).astype(np.int64)
+        self.kinds_ = tree.kinds
+        self.n_features_in_ = tree.n_features
+        self.tree_ = tree
         self.rng_ = np.random.default_rng(self.random_state)
-
-        # walk tables indexed by 2*node (+1 once a test sends the row outside);
-        # a leaf tests nothing and loops to itself
-        feat, n_nodes = self.node_feature_, len(self.node_feature_)
-        is_leaf = feat < 0
-        me = np.arange(n_nodes, dtype=np.int64)
-        self._wf = np.repeat(np.where(is_leaf, 0, feat), 2)
-        self._wlo = np.repeat(np.where(is_leaf, -np.inf, self.node_lo_), 2)
-        self._whi = np.repeat(np.where(is_leaf, np.inf, self.node_hi_), 2)
-        kids = np.empty(2 * n_nodes, dtype=np.int64)
-        kids[0::2] = 2 * np.where(is_leaf, me, self.node_inside_)
-        kids[1::2] = 2 * np.where(is_leaf, me, self.node_outside_)
-        self._wkids = kids
-        self._wleaf = np.repeat(self.node_leaf_, 2)
-        self._use_lo = bool((self.node_lo_[~is_leaf] > -np.inf).any())
-        self._tor = np.array([k == "toroidal" for k in kinds], dtype=bool)
-        tor = self._tor.tolist()
-        self._py_nodes = [
-            (-1, 0.0, 0.0, lf, lf, False) if f < 0 else (f, a, b, i, o, tor[f])
-            for f, a, b, i, o, lf in zip(
-                feat.tolist(), self.node_lo_.tolist(), self.node_hi_.tolist(),
-                self.node_inside_.tolist(), self.node_outside_.tolist(),
-                self.node_leaf_.tolist(), strict=True)
-        ]
-        self._cdf_rows = cdf.tolist()
-        self._K = len(classes)
-        depth, level = 0, [0]
-        leaf_depth = np.zeros(len(counts), dtype=np.int64)
-        while level:
-            leaf_depth[[self.node_leaf_[i] for i in level if feat[i] < 0]] = depth
-            level = [c for i in level if feat[i] >= 0
-                     for c in (self.node_inside_[i], self.node_outside_[i])]
-            depth += 1 if level else 0
-        self._depth = depth
-        # drop finished rows from the batched walk once most training cases would
-        # have reached their leaves, if enough levels remain to pay for it
-        weight = counts.sum(axis=1)
-        done = np.cumsum(np.bincount(leaf_depth, weights=weight, minlength=depth + 1))
-        half = int(np.searchsorted(done, 0.5 * done[-1]))
-        self._compact = half if 1 <= half <= depth - 4 else -1
 
     # -- shape --------------------------------------------------------------------
 
     @property
     def n_nodes_(self) -> int:
-        self._check_fitted()
-        return len(self.node_feature_)
+        """Compiled nodes (``tree_.n_nodes``)."""
+        return self._fitted().n_nodes
 
     @property
     def n_leaves_(self) -> int:
-        self._check_fitted()
-        return len(self.leaf_counts_)
+        """Leaves (``tree_.n_leaves``)."""
+        return self._fitted().n_leaves
 
     @property
     def depth_(self) -> int:
-        """Interval tests on the longest root-to-leaf path (levels of the walk)."""
-        self._check_fitted()
-        return self._depth
-
-    # -- evaluation ---------------------------------------------------------------
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "_py_nodes"):
-            raise NotFittedError(
-                "This DecisionTree is not fitted yet: call fit(X, y) first, or build "
-                "one with DecisionTree.from_dict or DecisionTree.constant."
-            )
-
-    def _prepare(self, X: Any) -> np.ndarray:
-        """Checked, C-contiguous float64 rows with angles normalised to [0, 2pi)."""
-        self._check_fitted()
-        X = _as_matrix(X)
-        if X.shape[1] != self.n_features_in_:
-            raise ValueError(
-                f"X has {X.shape[1]} columns, but this DecisionTree expects "
-                f"{self.n_features_in_} (kinds {list(self.kinds_)})"
-            )
-        if np.isnan(X).any():
-            i, j = np.argwhere(np.isnan(X))[0]
-            raise ValueError(f"X[{i}, {j}] is NaN: DecisionTree needs values")
-        if self._tor.any():
-            X = np.array(X, dtype=np.float64, order="C")
-            cols = np.flatnonzero(self._tor)
-            if np.isinf(X[:, cols]).any():
-                raise ValueError("X has an infinite angle in a toroidal column")
-            X[:, cols] = _c45.wrap_angles(X[:, cols])
-            return X
-        return np.ascontiguousarray(X)
-
-    def apply(self, X: Any) -> np.ndarray:
-        """Leaf id (int64) of each row.
-
-        A level-by-level numpy walk over chunks of 16k rows (so they stay in
-        cache), which drops the rows already at a leaf once about half of them are;
-        for a handful of rows, :meth:`apply_one` on each is cheaper.
-        """
-        return self.apply_prepared(self._prepare(X))
-
-    def apply_prepared(self, X: np.ndarray) -> np.ndarray:
-        """:meth:`apply` without the checks, for a caller that already holds
-        C-contiguous float64 rows of the right width with the toroidal columns in
-        [0, 2pi) (see :attr:`used_features_`; other columns are not read). The
-        vectorized runtime builds such rows every tick for many agents."""
-        n = len(X)
-        if n < 3 * self._depth + 8:  # few rows: one Python walk each is cheaper
-            return np.array([self.apply_one(r) for r in X.tolist()], dtype=np.int64)
-        out = np.empty(n, dtype=np.int64)
-        for s in range(0, n, _CHUNK):
-            out[s : s + _CHUNK] = self._walk(X[s : s + _CHUNK])
-        return out
+        """Interval tests on the longest root-to-leaf path (``tree_.depth``)."""
+        return self._fitted().depth
 
     @property
     def used_features_(self) -> tuple[int, ...]:
-        """The columns some split reads (the others never affect a prediction)."""
-        self._check_fitted()
-        return tuple(sorted({int(f) for f in self.node_feature_ if f >= 0}))
+        """The columns some split reads (``tree_.used_features``); the others
+        never affect a prediction."""
+        return self._fitted().used_features
 
-    def _walk(self, X: np.ndarray) -> np.ndarray:
-        # node is 2 * node index (+1 once the test sends the row outside): one
-        # gather finds the child; fresh arrays measured faster than out= buffers
-        nc, d = X.shape
-        node = np.zeros(nc, dtype=np.int64)
-        flat = X.reshape(-1)
-        base = np.arange(nc, dtype=np.int64) * d
-        wf, wlo, whi, kids = self._wf, self._wlo, self._whi, self._wkids
-        out = pos = None
-        for level in range(1, self._depth + 1):
-            idx = wf.take(node)
-            idx += base
-            x = flat.take(idx)
-            # written as "not inside" so that NaN goes outside, as in apply_one
-            inside = x < whi.take(node)
-            if self._use_lo:
-                inside &= x >= wlo.take(node)
-            node += ~inside
-            node = kids.take(node)
-            if level == self._compact:  # keep walking only the unfinished rows
-                out = self._wleaf.take(node)
-                pos = np.flatnonzero(out < 0)
-                node, base = node[pos], base[pos]
-        if out is None:
-            return self._wleaf.take(node)
-        out[pos] = self._wleaf.take(node)
-        return out
+    # -- evaluation ---------------------------------------------------------------
+
+    def apply(self, X: Any) -> np.ndarray:
+        """Leaf id of each row (:meth:`CompiledTree.apply
+        <hfa_marl.compiled.CompiledTree.apply>`).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_rows, n_features)
+
+        Returns
+        -------
+        ndarray of int64, shape (n_rows,)
+        """
+        return self._fitted().apply(X)
+
+    def apply_prepared(self, X: np.ndarray) -> np.ndarray:
+        """Leaf ids of rows already checked and wrapped, without checks: the
+        vectorized runtime's fast path (see :meth:`CompiledTree.apply_prepared
+        <hfa_marl.compiled.CompiledTree.apply_prepared>`).
+
+        Parameters
+        ----------
+        X : ndarray of float64, shape (n_rows, n_features), C-contiguous
+            Angles in [0, 2pi) in the columns some test reads.
+
+        Returns
+        -------
+        ndarray of int64, shape (n_rows,)
+        """
+        return self._fitted().apply_prepared(X)
 
     def apply_one(self, row: Sequence[float] | np.ndarray) -> int:
-        """Leaf id of one row: a plain-Python walk, for one agent at a time.
+        """Leaf id of one row, for one agent at a time (see
+        :meth:`CompiledTree.apply_one <hfa_marl.compiled.CompiledTree.apply_one>`;
+        a hot loop calls ``tree_.apply_one`` directly and saves this call).
 
-        Checks only the row's length and that angles are finite (a NaN elsewhere
-        goes to the ``outside`` branches).
+        Parameters
+        ----------
+        row : sequence of float or ndarray, length n_features_in_
+
+        Returns
+        -------
+        int
         """
-        try:
-            nodes = self._py_nodes
+        try:  # inline (not _fitted): this runs once per agent and tick
+            tree = self.tree_
         except AttributeError:
-            self._check_fitted()
-            raise
-        if type(row) is np.ndarray:
-            row = row.tolist()
-        if len(row) != self.n_features_in_:
-            raise ValueError(
-                f"row has {len(row)} values, but this DecisionTree expects "
-                f"{self.n_features_in_}"
-            )
-        i = 0
-        while True:
-            f, lo, hi, a, b, tor = nodes[i]
-            if f < 0:
-                return a
-            x = row[f]
-            if tor:
-                try:
-                    x = x - _TWO_PI * math.floor(x / _TWO_PI)
-                except (ValueError, OverflowError):
-                    raise ValueError(
-                        f"row[{f}] = {x!r} is not a finite angle") from None
-                if x >= _TWO_PI:
-                    x = 0.0
-            i = a if lo <= x < hi else b
+            raise NotFittedError(_NOT_FITTED) from None
+        return tree.apply_one(row)
+
+    def decision_path(self, row: Sequence[float] | np.ndarray) -> tuple[int, ...]:
+        """The node ids one row visits, root first, its leaf node last (see
+        :meth:`CompiledTree.decision_path
+        <hfa_marl.compiled.CompiledTree.decision_path>`).
+
+        Parameters
+        ----------
+        row : sequence of float or ndarray, length n_features_in_
+
+        Returns
+        -------
+        tuple of int
+        """
+        return self._fitted().decision_path(row)
 
     def draw(self, leaf: int, u: float) -> int:
-        """Class index at ``leaf`` for a uniform ``u`` in [0, 1): the number of cdf
-        entries <= u (``searchsorted(..., side="right")``), at most K-1."""
-        k = bisect.bisect_right(self._cdf_rows[leaf], u)
-        return k if k < self._K else self._K - 1
+        """The class a uniform number picks at one leaf (see :meth:`CompiledTree.draw
+        <hfa_marl.compiled.CompiledTree.draw>`).
+
+        Parameters
+        ----------
+        leaf : int
+        u : float in [0, 1)
+
+        Returns
+        -------
+        int
+            A class index into ``classes_``: the number of cdf entries <= ``u``, at
+            most K-1.
+        """
+        try:  # inline (not _fitted): this runs once per agent and tick
+            tree = self.tree_
+        except AttributeError:
+            raise NotFittedError(_NOT_FITTED) from None
+        return tree.draw(leaf, u)
 
     def draw_many(self, leaves: Any, u: Any) -> np.ndarray:
-        """:meth:`draw` for arrays of leaves and uniforms, element for element."""
-        cdf = self.leaf_cdf_[np.asarray(leaves, dtype=np.int64)]
-        k = (cdf <= np.asarray(u, dtype=np.float64)[:, None]).sum(axis=1)
-        return np.minimum(k, self._K - 1).astype(np.int64)
+        """:meth:`draw` for arrays of leaves and uniforms, element for element.
+
+        Parameters
+        ----------
+        leaves : array-like of int, shape (n,)
+        u : array-like of float, shape (n,)
+
+        Returns
+        -------
+        ndarray of int64, shape (n,)
+        """
+        return self._fitted().draw_many(leaves, u)
 
     def predict(self, X: Any) -> np.ndarray:
-        """Labels: plurality (ties to the lowest class), or drawn if ``stochastic``."""
-        leaves = self.apply(X)
+        """Labels: the plurality class of each row's leaf, or drawn if ``stochastic``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_rows, n_features)
+
+        Returns
+        -------
+        ndarray of shape (n_rows,)
+            Labels from ``classes_``. Plurality ties go to the lowest class; draws
+            use ``rng_`` (one uniform a row), so a seeded tree repeats itself.
+        """
+        tree = self._fitted()
+        leaves = tree.apply(X)
         if self.stochastic:
-            cls = self.draw_many(leaves, self.rng_.random(len(leaves)))
+            cls = tree.draw_many(leaves, self.rng_.random(len(leaves)))
         else:
-            cls = self.leaf_plurality_[leaves]
+            cls = tree.plurality[leaves]
         return self.classes_[cls]
 
     def predict_proba(self, X: Any) -> np.ndarray:
-        """Leaf class proportions, one row per row of X, columns as ``classes_``."""
-        leaves = self.apply(X)
-        return self.leaf_proba_[leaves]
+        """Leaf class proportions.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_rows, n_features)
+
+        Returns
+        -------
+        ndarray of float64, shape (n_rows, n_classes)
+            Rows sum to 1; columns as ``classes_``; the argmax of a row is the
+            plurality :meth:`predict` answers.
+        """
+        tree = self._fitted()
+        return tree.proba[tree.apply(X)]
+
+    def score(self, X: Any, y: Any, sample_weight: Any = None) -> float:
+        """Mean accuracy on ``X`` and ``y``: what scikit-learn's model selection
+        maximises.
+
+        With ``stochastic=False`` this is the accuracy of :meth:`predict` (the
+        plurality answer). With ``stochastic=True`` it is the accuracy
+        :meth:`predict` has in expectation: the mean probability its draw gives the
+        true label (``predict_proba`` at that label). Scoring the draws themselves
+        would be noisy and would advance ``rng_``; the expectation is exact and
+        repeatable, so model selection compares like with like. On the training
+        data it is never above the plurality accuracy: the price of keeping the
+        demonstrator's hesitations.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_rows, n_features)
+        y : array-like of shape (n_rows,)
+            True labels; a label the tree never saw counts as a miss.
+        sample_weight : array-like of shape (n_rows,), default=None
+            Weights of the rows' hits in the mean.
+
+        Returns
+        -------
+        float
+        """
+        tree = self._fitted()
+        leaves = tree.apply(X)
+        y = np.asarray(y)
+        if y.shape != leaves.shape:
+            raise ValueError(
+                f"y must be 1-D with one label per row of X ({len(leaves)}); got "
+                f"shape {y.shape}"
+            )
+        if self.stochastic:
+            hit = np.zeros(len(leaves))
+            for k, label in enumerate(self.classes_.tolist()):
+                hit += np.where(y == label, tree.proba[leaves, k], 0.0)
+        else:
+            hit = (self.classes_[tree.plurality[leaves]] == y).astype(np.float64)
+        return float(np.average(hit, weights=sample_weight))
 
     # -- file form ----------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-safe form (infinite bounds as the strings "inf" / "-inf")."""
-        self._check_fitted()
+        """The JSON-safe file form (infinite bounds as the strings "inf" / "-inf").
+
+        Returns
+        -------
+        dict
+            ``format``, ``version``, ``classes``, ``kinds``, ``params``, ``nodes``
+            (``{"leaf": i}`` or ``{"feature", "lo", "hi", "inside", "outside"}``)
+            and ``leaves`` (class counts per leaf).
+        """
+        t = self._fitted()
         nodes: list[dict[str, Any]] = []
         for f, a, b, i, o, lf in zip(
-            self.node_feature_.tolist(), self.node_lo_.tolist(), self.node_hi_.tolist(),
-            self.node_inside_.tolist(), self.node_outside_.tolist(),
-            self.node_leaf_.tolist(), strict=True,
+            t.feature.tolist(), t.lo.tolist(), t.hi.tolist(), t.inside.tolist(),
+            t.outside.tolist(), t.leaf.tolist(), strict=True,
         ):
             if f < 0:
                 nodes.append({"leaf": lf})
@@ -450,17 +656,29 @@ class DecisionTree:
             "kinds": list(self.kinds_),
             "params": params,
             "nodes": nodes,
-            "leaves": self.leaf_counts_.tolist(),
+            "leaves": t.counts.tolist(),
         }
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "tree") -> DecisionTree:
         """A fitted tree from :meth:`to_dict`'s form, checked field by field.
 
-        Every problem is a :class:`ValidationError` whose message starts with the
-        JSON path under ``where``. ``format``, ``version`` and ``params`` may be
-        left out; a bound may be ``null`` (meaning -inf for ``lo``, +inf for ``hi``).
-        A Generator ``random_state`` is stored as null.
+        Parameters
+        ----------
+        d : dict
+            The file form. ``format``, ``version`` and ``params`` may be left out; a
+            bound may be ``null`` (meaning -inf for ``lo``, +inf for ``hi``).
+        where : str, default="tree"
+            The JSON path of ``d``, for messages.
+
+        Returns
+        -------
+        DecisionTree
+
+        Raises
+        ------
+        ValidationError
+            Whose message starts with the JSON path of the problem under ``where``.
         """
         try:
             return _read(cls, d, where)
@@ -476,47 +694,10 @@ class DecisionTree:
 # -- helpers ------------------------------------------------------------------------
 
 
-def _as_matrix(X: Any) -> np.ndarray:
-    try:
-        X = np.asarray(X, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"X must be a 2-D array of numbers: {err}") from None
-    if X.ndim != 2:
-        raise ValueError(
-            f"X must be 2-D (rows, features); got shape {X.shape}"
-            + (" (use apply_one for one row, or reshape(1, -1))" if X.ndim == 1 else "")
-        )
-    return X
-
-
-def _is_int(v: Any) -> bool:
-    return isinstance(v, numbers.Integral) and not isinstance(v, bool | np.bool_)
-
-
-def _param_problem(name: str, v: Any) -> str | None:
-    """What ``name`` must be, if ``v`` is not allowed; else None."""
-    if name in ("stochastic", "prune"):
-        return None if isinstance(v, bool | np.bool_) else "a bool"
-    if name == "min_leaf":
-        return None if _is_int(v) and v >= 1 else "an int >= 1"
-    if name == "confidence":
-        ok = (isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
-              and 0 < v <= 0.5)
-        return None if ok else "a float in (0, 0.5]"
-    if name == "random_state":
-        ok = v is None or (_is_int(v) and v >= 0) or isinstance(v, np.random.Generator)
-        return None if ok else "None, an int >= 0 or a numpy Generator"
-    raise AssertionError(name)  # pragma: no cover - internal names only
-
-
 def _resolve_kinds(kinds: Any, d: int) -> list[str]:
+    DecisionTree._parameter_constraints["kinds"].check("kinds", kinds)
     if kinds is None:
         return ["continuous"] * d
-    if isinstance(kinds, str | bytes) or not isinstance(kinds, Sequence | np.ndarray):
-        raise ValidationError(
-            "The 'kinds' parameter of DecisionTree must be None or a sequence with a "
-            f"kind per column, each one of {list(KINDS)}. Got {kinds!r} instead."
-        )
     out = []
     for i, k in enumerate(kinds):
         try:
@@ -612,13 +793,14 @@ def _read(cls: type[DecisionTree], d: Any, where: str) -> DecisionTree:
              if isinstance(k, str) else _bad_kind(k, f"{where}.kinds[{i}]")
              for i, k in enumerate(kinds_raw)]
 
+    rules = {name: rule for name, rule in cls._parameter_constraints.items()
+             if name != "kinds"}  # the kinds are the file's own field
     params = _keys(_field(d, "params", where, (dict,), "an object", {}),
-                   f"{where}.params", set(_PARAMS))
+                   f"{where}.params", set(rules))
     for name, v in params.items():
-        problem = _param_problem(name, v)
-        if problem or isinstance(v, np.random.Generator):
+        if not rules[name].allows(v, in_file=True):
             raise ValidationError(
-                f"{where}.params.{name}: must be {problem or 'None or an int >= 0'}; "
+                f"{where}.params.{name}: must be {rules[name].describe(in_file=True)}; "
                 f"got {v!r}"
             )
 
@@ -722,8 +904,7 @@ def _read(cls: type[DecisionTree], d: Any, where: str) -> DecisionTree:
     labels = np.array(classes, dtype=object if fam == "str" else None)
     if fam == "str":
         labels = labels.astype(str)
-    tree._install(labels, kinds, {"feature": feat, "lo": lo, "hi": hi, "inside": ins,
-                                  "outside": outs, "leaf": leaf, "counts": counts})
+    tree._install(labels, CompiledTree(kinds, feat, lo, hi, ins, outs, leaf, counts))
     return tree
 
 

@@ -143,6 +143,22 @@ def test_the_unreachable_default_branch_of_a_done_split_is_dropped():
                                  "  -> load  [load 4]"]
 
 
+def test_views_read_only_the_compiled_tree_and_the_labels():
+    """Nothing here walks raw arrays of the estimator: ``tree_`` and ``classes_``
+    are all a view needs."""
+    tree = steering_tree()
+
+    class Bare:  # no DecisionTree methods or shape attributes
+        classes_ = tree.classes_
+        n_features_in_ = tree.n_features_in_
+        tree_ = tree.tree_
+
+    names = ["distance-to(A)", "angle-to(A)"]
+    assert tree_rules(Bare(), names) == tree_rules(tree, names)
+    assert tree_to_text(Bare(), names) == tree_to_text(tree, names)
+    assert tree_outline(Bare(), names) == tree_outline(tree, names)
+
+
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 10_000), shift=st.floats(-10, 10))
 def test_every_row_lies_inside_the_intervals_of_its_leaf(seed, shift):

@@ -1,8 +1,10 @@
-"""DecisionTree: C4.5 rules, pie-slice splits, the compiled form and the file form."""
+"""DecisionTree: C4.5 rules, pie-slice splits, the compiled form (CompiledTree), the
+angle wrap and the file form."""
 
 from __future__ import annotations
 
 import copy
+import itertools
 import json
 import math
 
@@ -12,6 +14,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hfa_marl import _c45
+from hfa_marl.angles import wrap_angle, wrap_angles
+from hfa_marl.compiled import CompiledTree
 from hfa_marl.errors import NotFittedError, ValidationError
 from hfa_marl.tree import DecisionTree
 
@@ -44,12 +48,13 @@ def leaf_of(tree: DecisionTree, row: np.ndarray) -> int:
             x[j] = x[j] - TWO_PI * np.floor(x[j] / TWO_PI)
             if x[j] >= TWO_PI:
                 x[j] = 0.0
+    t = tree.tree_
     i = 0
-    while tree.node_feature_[i] >= 0:
-        v = x[tree.node_feature_[i]]
-        inside = tree.node_lo_[i] <= v < tree.node_hi_[i]
-        i = tree.node_inside_[i] if inside else tree.node_outside_[i]
-    return int(tree.node_leaf_[i])
+    while t.feature[i] >= 0:
+        v = x[t.feature[i]]
+        inside = t.lo[i] <= v < t.hi[i]
+        i = t.inside[i] if inside else t.outside[i]
+    return int(t.leaf[i])
 
 
 # -- C4.5 rules ------------------------------------------------------------------------
@@ -61,14 +66,15 @@ def test_threshold_gain_ratio_by_hand():
     # and the first wins: x <= 2 (the midpoint 2.5 moves down to the value 2).
     X = np.arange(1.0, 7.0)[:, None]
     g = _c45.Grower(X, np.array([0, 0, 1, 0, 1, 1]), [_c45.CONTINUOUS], 2, 2)
-    [(gain, split, feature, payload)] = g.root_candidates()
+    [cand] = g.root_candidates()
+    gain, split, feature, payload = cand.gain, cand.split_info, cand.feature, cand.split
     h = lambda p: -(p * math.log2(p) + (1 - p) * math.log2(1 - p))  # noqa: E731
     assert gain == pytest.approx(1 - 4 / 6 * h(1 / 4) - math.log2(3) / 6)
     assert gain == pytest.approx(0.194988, abs=1e-6)
     assert split == pytest.approx(h(1 / 3))
-    assert feature == 0 and payload == ("t", 0, 2.0, 3.0)
+    assert feature == 0 and payload == _c45.ThresholdSplit(0, 2.0, 3.0)
     tree = DecisionTree(prune=False).fit(X, [0, 0, 1, 0, 1, 1])
-    assert tree.node_lo_[0] == -np.inf and tree.node_hi_[0] == np.nextafter(2.0, 3.0)
+    assert tree.tree_.lo[0] == -np.inf and tree.tree_.hi[0] == np.nextafter(2.0, 3.0)
 
 
 def test_threshold_is_largest_training_value_below_midpoint():
@@ -78,9 +84,9 @@ def test_threshold_is_largest_training_value_below_midpoint():
                   [13, 0], [4, 1], [5, 1], [6, 1], [7, 1]])
     y = np.array([0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2])
     tree = DecisionTree(prune=False).fit(X, y)
-    assert tree.node_feature_[0] == 1 and tree.node_hi_[0] == np.nextafter(0.0, 1.0)
-    i = tree.node_inside_[0]
-    assert tree.node_feature_[i] == 0 and tree.node_hi_[i] == np.nextafter(6.0, 7.0)
+    assert tree.tree_.feature[0] == 1 and tree.tree_.hi[0] == np.nextafter(0.0, 1.0)
+    i = tree.tree_.inside[0]
+    assert tree.tree_.feature[i] == 0 and tree.tree_.hi[i] == np.nextafter(6.0, 7.0)
 
 
 def test_gain_ratio_choice_among_attributes():
@@ -89,7 +95,7 @@ def test_gain_ratio_choice_among_attributes():
     X = np.array([[0.0, 0], [0, 1], [1, 2], [1, 3]] * 4)
     y = np.array([0, 0, 1, 1] * 4)
     tree = DecisionTree(kinds=["continuous", "categorical"]).fit(X, y)
-    assert tree.node_feature_[0] == 0 and tree.n_leaves_ == 2
+    assert tree.tree_.feature[0] == 0 and tree.n_leaves_ == 2
 
 
 def test_iris_matches_j48():
@@ -100,8 +106,8 @@ def test_iris_matches_j48():
     X, y = load_iris(return_X_y=True)
     tree = DecisionTree().fit(X, y)
     assert tree.n_nodes_ == 9 and tree.n_leaves_ == 5
-    assert tree.node_feature_[0] == 3 and tree.node_hi_[0] == np.nextafter(0.6, 1)
-    sizes = sorted(tree.leaf_counts_.sum(axis=1).tolist())
+    assert tree.tree_.feature[0] == 3 and tree.tree_.hi[0] == np.nextafter(0.6, 1)
+    sizes = sorted(tree.tree_.counts.sum(axis=1).tolist())
     assert sizes == [3.0, 3.0, 46.0, 48.0, 50.0]
     assert (tree.predict(X) == y).mean() == pytest.approx(0.98)
 
@@ -132,13 +138,13 @@ def test_weather_matches_j48():
     y = [r[4] for r in rows]
     kinds = ["categorical", "continuous", "continuous", "categorical"]
     tree = DecisionTree(kinds=kinds).fit(X, y)
-    assert tree.node_feature_[0] == 0
-    sunny = tree.node_inside_[0]
-    assert tree.node_feature_[sunny] == 2
-    assert tree.node_hi_[sunny] == np.nextafter(75.0, 76.0)
+    assert tree.tree_.feature[0] == 0
+    sunny = tree.tree_.inside[0]
+    assert tree.tree_.feature[sunny] == 2
+    assert tree.tree_.hi[sunny] == np.nextafter(75.0, 76.0)
     # counts are (no, yes); the last two are the default leaves of the outlook and
     # windy tests, holding those nodes' own counts
-    leaves = sorted(map(tuple, tree.leaf_counts_.tolist()))
+    leaves = sorted(map(tuple, tree.tree_.counts.tolist()))
     assert leaves == sorted([(0, 2), (3, 0), (0, 4), (2, 0), (0, 3), (2, 3), (5, 9)])
     assert (tree.predict(X) == np.array(y)).all()
 
@@ -151,8 +157,8 @@ def test_categorical_multiway_split_and_unseen_value():
     assert tree.n_leaves_ == 4
     assert list(tree.predict([[0], [1], [2]])) == ["a", "b", "c"]
     np.testing.assert_allclose(tree.predict_proba([[7.0]]), [[1 / 3, 1 / 3, 1 / 3]])
-    for i in np.flatnonzero(tree.node_feature_ >= 0):
-        assert tree.node_hi_[i] == np.nextafter(tree.node_lo_[i], np.inf)
+    for i in np.flatnonzero(tree.tree_.feature >= 0):
+        assert tree.tree_.hi[i] == np.nextafter(tree.tree_.lo[i], np.inf)
 
 
 def test_categorical_needs_two_branches_of_min_leaf():
@@ -164,7 +170,7 @@ def test_categorical_needs_two_branches_of_min_leaf():
 def test_min_leaf_is_respected_by_thresholds():
     X, y = mixed_data(3, 300)
     tree = DecisionTree(min_leaf=7, prune=False).fit(X[:, :1], y)
-    assert tree.leaf_counts_.sum(axis=1).min() >= 7
+    assert tree.tree_.counts.sum(axis=1).min() >= 7
 
 
 # -- pie slices ------------------------------------------------------------------------
@@ -177,9 +183,9 @@ def test_arc_split_finds_wrapping_arc():
     tree = DecisionTree(kinds=["toroidal"]).fit(a[:, None], y)
     assert tree.n_nodes_ == 3 and tree.depth_ == 1
     # stored as the non-wrapping complement with the children swapped
-    assert 0.4 < tree.node_lo_[0] < 0.6 and TWO_PI - 0.6 < tree.node_hi_[0] < TWO_PI
-    inside = tree.node_leaf_[tree.node_inside_[0]]
-    assert tree.leaf_plurality_[inside] == 1  # B
+    assert 0.4 < tree.tree_.lo[0] < 0.6 and TWO_PI - 0.6 < tree.tree_.hi[0] < TWO_PI
+    inside = tree.tree_.leaf[tree.tree_.inside[0]]
+    assert tree.tree_.plurality[inside] == 1  # B
     q = np.array([[0.1], [-0.1], [TWO_PI - 0.1], [3.0], [-3.0], [0.45]])
     assert list(tree.predict(q)) == ["A", "A", "A", "B", "B", "A"]
     assert (tree.predict(a[:, None]) == y).all()
@@ -207,12 +213,55 @@ def test_angles_out_of_range_are_normalised():
     assert tree.apply_one([-1e-300]) == tree.apply_one([0.0])  # 2pi clamps to 0
 
 
+def bits(a) -> list[int]:
+    return np.asarray(a, dtype=np.float64).view(np.int64).tolist()
+
+
+@settings(max_examples=500, deadline=None)
+@given(x=st.one_of(
+    st.floats(allow_nan=False, allow_infinity=False),
+    st.floats(-1e4, 1e4),
+    st.integers(-10**6, 10**6).flatmap(lambda k: st.sampled_from(
+        [np.nextafter(TWO_PI * k, -np.inf), TWO_PI * k,
+         np.nextafter(TWO_PI * k, np.inf)])),
+))
+def test_wrap_angle_scalar_and_array_agree_bit_for_bit(x):
+    x = float(x)
+    one = wrap_angle(x)
+    many = wrap_angles(np.array([x, x]))
+    assert bits(many) == bits([one, one])
+    assert 0.0 <= one < TWO_PI and not math.copysign(1.0, one) < 0
+    # where the old expression stayed in range, nothing changed
+    old = x - TWO_PI * math.floor(x / TWO_PI)
+    old = 0.0 if old >= TWO_PI else old
+    if 0.0 <= old:
+        assert one == old
+
+
+def test_wrap_angle_edges():
+    below = [float(np.nextafter(TWO_PI * k, -np.inf)) for k in (17, 33, -19)]
+    xs = [-0.0, 0.0, -5e-324, -1e-300, TWO_PI, -TWO_PI, 2 * TWO_PI, 5e-324, math.pi,
+          -math.pi, 1.7976931348623157e308, -1.7976931348623157e308, *below]
+    out = wrap_angles(np.array(xs))
+    assert bits(out) == bits([wrap_angle(x) for x in xs])
+    assert (out >= 0).all() and (out < TWO_PI).all() and not np.signbit(out).any()
+    assert out[:7].tolist() == [0.0] * 7  # 2pi rounds onto 0, and so do tiny negatives
+    assert out[7] == 5e-324 and out[8] == math.pi == out[9]
+    assert all(TWO_PI - 1e-9 < v < TWO_PI for v in out[-3:])  # just below a turn
+    assert wrap_angles(np.array([[np.nan, 1.0]])).shape == (1, 2)  # 2-D, NaN stays
+    with np.errstate(invalid="ignore"):  # inf - inf
+        assert np.isnan(wrap_angles(np.array([np.nan, np.inf]))).all()
+    for bad in (math.nan, math.inf, -math.inf):
+        with pytest.raises(ValueError, match="is not a finite angle"):
+            wrap_angle(bad)
+
+
 def assert_same_tree(t1: DecisionTree, t2: DecisionTree) -> None:
-    np.testing.assert_array_equal(t1.node_feature_, t2.node_feature_)
-    np.testing.assert_array_equal(t1.node_leaf_, t2.node_leaf_)
-    np.testing.assert_array_equal(t1.leaf_counts_, t2.leaf_counts_)
-    pairs1 = {frozenset(p) for p in zip(t1.node_inside_, t1.node_outside_, strict=True)}
-    pairs2 = {frozenset(p) for p in zip(t2.node_inside_, t2.node_outside_, strict=True)}
+    np.testing.assert_array_equal(t1.tree_.feature, t2.tree_.feature)
+    np.testing.assert_array_equal(t1.tree_.leaf, t2.tree_.leaf)
+    np.testing.assert_array_equal(t1.tree_.counts, t2.tree_.counts)
+    pairs1 = {frozenset(p) for p in zip(t1.tree_.inside, t1.tree_.outside, strict=True)}
+    pairs2 = {frozenset(p) for p in zip(t2.tree_.inside, t2.tree_.outside, strict=True)}
     assert pairs1 == pairs2
 
 
@@ -268,16 +317,22 @@ def test_all_compiled_paths_agree(seed, n):
     assert [tree.apply_one(r) for r in Q] == leaves.tolist()
     assert [tree.apply_one(r.tolist()) for r in Q[:20]] == leaves[:20].tolist()
     assert [leaf_of(tree, r) for r in Q[:50]] == leaves[:50].tolist()
+    t = tree.tree_
+    for r, leaf in zip(Q[:50], leaves[:50].tolist(), strict=True):
+        path = tree.decision_path(r)
+        assert path[0] == 0 and t.is_leaf(path[-1]) and t.leaf[path[-1]] == leaf
+        assert all(b in t.children(a) for a, b in itertools.pairwise(path))
+        assert t.path_features(r) == (leaf, {int(t.feature[i]) for i in path[:-1]})
     np.testing.assert_array_equal(tree.predict(Q),
-                                  tree.classes_[tree.leaf_plurality_[leaves]])
-    np.testing.assert_array_equal(tree.predict_proba(Q), tree.leaf_proba_[leaves])
+                                  tree.classes_[tree.tree_.plurality[leaves]])
+    np.testing.assert_array_equal(tree.predict_proba(Q), tree.tree_.proba[leaves])
 
 
 @pytest.mark.parametrize("prune", [True, False])
 def test_batched_walk_is_chunked_consistently(prune):
     X, y = mixed_data(5, 400, noise=0.3)
     tree = DecisionTree(kinds=MIXED, prune=prune).fit(X, y)
-    assert prune or tree._compact > 0  # the walk drops finished rows midway
+    assert prune or tree.tree_._compact > 0  # the walk drops finished rows midway
     Q, _ = mixed_data(6, 40000)
     leaves = tree.apply(Q)
     sample = np.random.default_rng(0).choice(len(Q), 300, replace=False)
@@ -288,19 +343,101 @@ def test_batched_walk_is_chunked_consistently(prune):
 def test_compiled_tables():
     X, y = mixed_data(8, 300, noise=0.3)
     tree = DecisionTree(kinds=MIXED).fit(X, y)
-    for name in ("node_feature_", "node_inside_", "node_outside_", "node_leaf_",
-                 "leaf_plurality_"):
-        assert getattr(tree, name).dtype == np.int64
-    for name in ("node_lo_", "node_hi_", "leaf_counts_", "leaf_proba_", "leaf_cdf_"):
-        assert getattr(tree, name).dtype == np.float64
-    leafy = tree.node_feature_ < 0
-    assert (tree.node_leaf_[leafy] >= 0).all() and (tree.node_leaf_[~leafy] == -1).all()
-    assert sorted(tree.node_leaf_[leafy]) == list(range(tree.n_leaves_))
-    assert (tree.leaf_cdf_[:, -1] == 1.0).all()
-    assert (np.diff(tree.leaf_cdf_, axis=1) >= 0).all()
-    np.testing.assert_allclose(tree.leaf_proba_,
-                               tree.leaf_counts_ / tree.leaf_counts_.sum(1)[:, None])
+    for name in ("feature", "inside", "outside", "leaf", "plurality"):
+        assert getattr(tree.tree_, name).dtype == np.int64
+    for name in ("lo", "hi", "counts", "proba", "cdf"):
+        assert getattr(tree.tree_, name).dtype == np.float64
+    leafy = tree.tree_.feature < 0
+    assert (tree.tree_.leaf[leafy] >= 0).all() and (tree.tree_.leaf[~leafy] == -1).all()
+    assert sorted(tree.tree_.leaf[leafy]) == list(range(tree.n_leaves_))
+    assert (tree.tree_.cdf[:, -1] == 1.0).all()
+    assert (np.diff(tree.tree_.cdf, axis=1) >= 0).all()
+    np.testing.assert_allclose(tree.tree_.proba,
+                               tree.tree_.counts / tree.tree_.counts.sum(1)[:, None])
     assert tree.kinds_ == tuple(MIXED) and tree.n_features_in_ == 3
+
+
+def test_compiled_tree_holds_everything_derived():
+    X, y = mixed_data(8, 300, noise=0.3)
+    tree = DecisionTree(kinds=MIXED).fit(X, y)
+    t = tree.tree_
+    assert isinstance(t, CompiledTree) and t.kinds == tree.kinds_ == tuple(MIXED)
+    assert (t.n_features, t.n_classes) == (3, len(tree.classes_))
+    assert (t.n_nodes, t.n_leaves, t.depth) == (tree.n_nodes_, tree.n_leaves_,
+                                                tree.depth_)
+    assert t.n_nodes == len(t.feature) and t.counts.shape == (t.n_leaves, t.n_classes)
+    assert t.toroidal.tolist() == [False, True, False]
+    assert t.used_features == tree.used_features_ == tuple(
+        sorted({int(f) for f in t.feature if f >= 0}))
+    np.testing.assert_array_equal(t.pure, (t.counts > 0).sum(axis=1) == 1)
+    assert t.pure.dtype == bool and t.pure.any() and not t.pure.all()
+    for name in ("feature", "lo", "hi", "inside", "outside", "leaf", "counts", "proba",
+                 "cdf", "plurality", "pure"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(t, name)[0] = 0
+    for i in range(t.n_nodes):
+        if t.is_leaf(i):
+            with pytest.raises(ValueError, match="is a leaf"):
+                t.children(i)
+        else:
+            assert t.children(i) == (t.inside[i], t.outside[i])
+    np.testing.assert_array_equal(t.prepare(X)[:, 1], wrap_angles(X[:, 1]))
+    np.testing.assert_array_equal(t.apply(X), tree.apply(X))
+    assert t.decision_path(X[0]) == tree.decision_path(X[0])
+    # the estimator keeps no copies of the arrays
+    for old in ("node_feature_", "node_lo_", "node_hi_", "node_inside_",
+                "node_outside_", "node_leaf_", "leaf_counts_", "leaf_proba_",
+                "leaf_cdf_", "leaf_plurality_"):
+        assert not hasattr(tree, old)
+    assert tree.decision_path([0.0, 0.0, 0.0])[0] == 0
+
+
+def test_pickle_and_deepcopy_rebuild_the_compiled_tree():
+    import pickle
+
+    X, y = mixed_data(9, 300, noise=0.3)
+    tree = DecisionTree(kinds=MIXED, stochastic=True, random_state=2).fit(X, y)
+    Q, _ = mixed_data(10, 500)
+    for other in (pickle.loads(pickle.dumps(tree)), copy.deepcopy(tree)):
+        assert other.to_dict() == tree.to_dict()
+        np.testing.assert_array_equal(other.apply(Q), tree.apply(Q))
+        assert other.tree_._py_nodes == tree.tree_._py_nodes
+        assert other.tree_._compact == tree.tree_._compact
+        assert not other.tree_.counts.flags.writeable
+    assert not hasattr(pickle.loads(pickle.dumps(DecisionTree())), "tree_")
+
+
+def test_compiled_tree_by_hand_and_its_checks():
+    t = CompiledTree(["continuous"], [0, -1, -1], [-np.inf] * 3, [1.0, np.inf, np.inf],
+                     [1, -1, -1], [2, -1, -1], [-1, 0, 1], [[3.0, 1.0], [0.0, 2.0]])
+    assert t.apply([[0.5], [1.5]]).tolist() == [0, 1]
+    assert t.decision_path([1.5]) == (0, 2) and t.path_features([0.5]) == (0, {0})
+    assert t.pure.tolist() == [False, True] and t.depth == 1
+    assert t.draw(0, 0.8) == 1 and t.draw_many([0, 1], [0.1, 0.0]).tolist() == [0, 1]
+    single = CompiledTree(["toroidal"], [-1], [-np.inf], [np.inf], [-1], [-1], [0],
+                          [[1.0]])
+    assert single.decision_path([123.0]) == (0,) and single.path_features([1.0]) == (
+        0, set())
+    good = dict(kinds=["continuous"], feature=[0, -1, -1], lo=[-np.inf] * 3,
+                hi=[1.0, np.inf, np.inf], inside=[1, -1, -1], outside=[2, -1, -1],
+                leaf=[-1, 0, 1], counts=[[1.0], [1.0]])
+    for change, message in [
+        ({"kinds": ["angle"]}, "angle"),
+        ({"hi": [1.0, np.inf]}, "hi has 2 nodes"),
+        ({"counts": [1.0, 1.0]}, "counts must be 2-D"),
+        ({"feature": [1, -1, -1]}, "tests column 1"),
+        ({"leaf": [-1, 0, 2]}, "valid leaf id"),
+        ({"inside": [0, -1, -1]}, "child out of"),
+        ({"inside": [2, -1, -1]}, "do not form a tree"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            CompiledTree(**{**good, **change})
+    angle_first = DecisionTree.from_dict({**HAND, "kinds": ["toroidal", "continuous"]})
+    for walk in (angle_first.tree_.decision_path, angle_first.tree_.path_features,
+                 angle_first.apply_one):
+        with pytest.raises(ValueError, match=r"row\[0\] = inf is not a finite angle"):
+            walk([math.inf, 0.0])
+    assert single.apply_one([math.inf]) == 0  # an angle no test reads is not checked
 
 
 def test_draw_matches_searchsorted_and_draw_many():
@@ -311,13 +448,13 @@ def test_draw_matches_searchsorted_and_draw_many():
         "leaves": [[1, 0, 2, 1], [0.1, 0.2, 0.7, 0]],
     })
     rng = np.random.default_rng(0)
-    u = np.concatenate([rng.random(2000), tree.leaf_cdf_.ravel(),
+    u = np.concatenate([rng.random(2000), tree.tree_.cdf.ravel(),
                         [0.0, np.nextafter(1.0, 0.0)]])
     u = u[u < 1.0]
     leaves = rng.integers(0, 2, len(u))
     many = tree.draw_many(leaves, u)
     one = [tree.draw(int(lf), float(x)) for lf, x in zip(leaves, u, strict=True)]
-    ref = [min(int(np.searchsorted(tree.leaf_cdf_[lf], x, side="right")), 3)
+    ref = [min(int(np.searchsorted(tree.tree_.cdf[lf], x, side="right")), 3)
            for lf, x in zip(leaves, u, strict=True)]
     assert many.tolist() == one == ref
     # zero-probability classes are never drawn
@@ -400,10 +537,10 @@ def test_raising_over_a_categorical_test_adds_branches_for_new_values():
     # cases with another value get a new branch (in sorted place) when raised in
     X = np.array([[0.0], [0], [2], [2], [1], [1]])
     y = np.array([0, 0, 1, 1, 1, 0])
-    node = _c45.Node(np.arange(4), np.array([2, 2]))
+    node = _c45.GrowNode(np.arange(4), np.array([2, 2]))
     node.feature, node.values = 0, np.array([0.0, 2.0])
-    node.children = [_c45.Node(np.arange(2), np.array([2, 0])),
-                     _c45.Node(np.arange(2, 4), np.array([0, 2]))]
+    node.children = [_c45.GrowNode(np.arange(2), np.array([2, 0])),
+                     _c45.GrowNode(np.arange(2, 4), np.array([0, 2]))]
     p = _c45.Pruner(X, y, 2, 0.25)
     node.est = sum(p.prune(ch) for ch in node.children)
     assert node.est == pytest.approx(p.est_dist([2, 0]) + p.est_dist([0, 2]))
@@ -487,7 +624,7 @@ def test_json_round_trip(seed, n, labels, stochastic):
     Q, _ = mixed_data(seed + 1, 100)
     np.testing.assert_array_equal(back.predict(Q), tree.predict(Q))
     np.testing.assert_array_equal(back.predict_proba(Q), tree.predict_proba(Q))
-    np.testing.assert_array_equal(back.leaf_cdf_, tree.leaf_cdf_)
+    np.testing.assert_array_equal(back.tree_.cdf, tree.tree_.cdf)
     assert back.classes_.tolist() == tree.classes_.tolist()
 
 
@@ -620,7 +757,7 @@ def test_from_dict_accepts_null_bounds():
     d = copy.deepcopy(HAND)
     d["nodes"][0]["lo"] = None
     d["nodes"][0]["hi"] = 1
-    assert DecisionTree.from_dict(d).node_lo_[0] == -np.inf
+    assert DecisionTree.from_dict(d).tree_.lo[0] == -np.inf
 
 
 # -- parameters and errors -------------------------------------------------------------
@@ -691,6 +828,14 @@ def test_not_fitted():
                  tree.to_dict, lambda: tree.n_leaves_):
         with pytest.raises(NotFittedError, match="not fitted yet"):
             call()
+    for call in (lambda: tree.draw(0, 0.5), lambda: tree.draw_many([0], [0.5]),
+                 lambda: tree.decision_path([0.0]), lambda: tree.score([[0.0]], [1]),
+                 lambda: tree.apply_prepared(np.zeros((1, 1))),
+                 lambda: tree.n_nodes_, lambda: tree.depth_,
+                 lambda: tree.used_features_):
+        with pytest.raises(NotFittedError, match="not fitted yet"):
+            call()
+    assert not hasattr(tree, "tree_") and not hasattr(tree, "n_leaves_")
 
 
 def test_estimator_contract():
@@ -717,3 +862,62 @@ def test_apply_prepared_reads_only_the_used_columns():
     prepared[:, 1] = x[:, 1] - 2 * np.pi * np.floor(x[:, 1] / (2 * np.pi))
     prepared[:, 2] = np.nan  # never read
     np.testing.assert_array_equal(t.apply_prepared(prepared), t.apply(x))
+
+
+# -- scikit-learn's protocol (without scikit-learn) ------------------------------------
+
+
+def test_get_and_set_params():
+    tree = DecisionTree()
+    assert list(tree.get_params()) == list(DecisionTree._parameter_constraints) == [
+        "kinds", "stochastic", "min_leaf", "confidence", "prune", "random_state"]
+    assert tree.get_params(deep=False) == tree.get_params(deep=True)
+    assert tree.set_params(min_leaf=5, kinds=MIXED) is tree
+    assert tree.min_leaf == 5 and tree.kinds is MIXED
+    with pytest.raises(ValidationError, match=r"Invalid parameter 'depth' for "
+                       r"DecisionTree. Valid parameters are: \['kinds', "):
+        tree.set_params(depth=3)
+    assert tree.min_leaf == 5  # nothing set
+    tree.set_params(min_leaf=0)  # checked by fit, as scikit-learn does
+    with pytest.raises(ValidationError, match="'min_leaf' parameter"):
+        tree.fit(*mixed_data(0, 20))
+
+
+def test_score_is_the_accuracy_predict_has():
+    X, y = mixed_data(4, 400, noise=0.3)
+    Q, yq = mixed_data(5, 400, noise=0.3)
+    tree = DecisionTree(kinds=MIXED).fit(X, y)
+    assert tree.score(Q, yq) == (tree.predict(Q) == yq).mean()
+    w = np.arange(len(yq), dtype=float)
+    assert tree.score(Q, yq, sample_weight=w) == pytest.approx(
+        np.average(tree.predict(Q) == yq, weights=w))
+    drawn = DecisionTree(kinds=MIXED, stochastic=True, random_state=0).fit(X, y)
+    state = drawn.rng_.bit_generator.state
+    expected = drawn.predict_proba(Q)[np.arange(len(yq)),
+                                      np.searchsorted(drawn.classes_, yq)].mean()
+    assert drawn.score(Q, yq) == pytest.approx(expected)
+    assert drawn.rng_.bit_generator.state == state  # no draws spent
+    assert drawn.score(X, y) <= tree.score(X, y)  # sum n_k^2 / n <= max n_k a leaf
+    hits = np.mean([(drawn.predict(Q) == yq).mean() for _ in range(40)])
+    assert hits == pytest.approx(expected, abs=0.02)
+    assert tree.score(Q, np.full(len(yq), 7)) == 0.0  # an unseen label is a miss
+    with pytest.raises(ValueError, match="one label per row"):
+        tree.score(Q, yq[:-1])
+
+
+def test_parameter_rules_are_shared_by_the_file_form_and_constant():
+    with pytest.raises(ValidationError, match=r"^tree.params.random_state: must be "
+                       r"None or an int >= 0; got Generator"):
+        DecisionTree.from_dict({**HAND, "params": {
+            "random_state": np.random.default_rng(0)}})
+    with pytest.raises(ValidationError, match=r"^tree.params.prune: must be a bool; "
+                       "got 1"):
+        DecisionTree.from_dict({**HAND, "params": {"prune": 1}})
+    with pytest.raises(ValidationError, match=r"^constant: n_features must be an int "
+                       ">= 0; got -1"):
+        DecisionTree.constant(["a"], "a", -1)
+    with pytest.raises(ValidationError, match="The 'kinds' parameter of DecisionTree "
+                       "must be None or a sequence"):
+        DecisionTree.constant(["a"], "a", 1, kinds="continuous")
+    gen = DecisionTree(random_state=np.random.default_rng(1)).fit(*mixed_data(0, 30))
+    assert gen.to_dict()["params"]["random_state"] is None
