@@ -6,8 +6,6 @@ and atomic behaviors. The foraging testbed is :mod:`hfa_marl.envs`; batch evalua
 and plots are :mod:`hfa_marl.analysis`.
 """
 
-from pathlib import Path as _Path
-
 from hfa_marl.controllers import Command, Team, TeamRunner
 from hfa_marl.errors import (
     GroundingError,
@@ -17,6 +15,7 @@ from hfa_marl.errors import (
     ValidationError,
 )
 from hfa_marl.features import DONE, Feature, FeatureKind
+from hfa_marl.grounding import World
 from hfa_marl.groups import Group
 from hfa_marl.library import Library, load_library
 from hfa_marl.model import (
@@ -30,19 +29,11 @@ from hfa_marl.model import (
     hand_written,
     start_state,
 )
+from hfa_marl.runners import runner_for
 from hfa_marl.runtime import Runner
 from hfa_marl.training import Example, TrainingSession
 from hfa_marl.tree import DecisionTree
 from hfa_marl.vectorized import VectorRuntime
-
-# In a source checkout envs/ and analysis/ sit beside hfa_marl/; the installed
-# distribution maps them to hfa_marl.envs and hfa_marl.analysis. Let the bare source
-# tree (``python -c`` or a worker process started in the repository) find them too.
-_root = _Path(__file__).resolve().parent.parent
-if not (_Path(__file__).resolve().parent / "envs").is_dir() and (
-    _root / "envs" / "__init__.py"
-).is_file():
-    __path__.append(str(_root))
 
 __version__ = "0.1.0"
 
@@ -71,9 +62,11 @@ __all__ = [
     "Tree",
     "ValidationError",
     "VectorRuntime",
+    "World",
     "__version__",
     "done_state",
     "hand_written",
     "load_library",
+    "runner_for",
     "start_state",
 ]

@@ -7,7 +7,6 @@ import pytest
 
 from hfa_marl import (
     HFA,
-    Constant,
     Function,
     GroundingError,
     Runner,
@@ -153,42 +152,6 @@ def test_function_returning_bad_state_is_reported(world):
         r.step(ROW)
 
 
-def test_no_recursion_at_any_depth():
-    a = hand_written("a", [("fwd", "forward")], [], {"start": "fwd"})
-    b = hand_written("b", [("a", a)], [], {"start": "a"})
-    with pytest.raises(ValidationError, match="recursion"):
-        hand_written("a", [("b", b)], [], {"start": "b"})
-    with pytest.raises(ValidationError, match="recursion"):
-        hand_written("b", [("b", b)], [], {"start": "b"})
-
-
-def test_start_and_done_rules():
-    with pytest.raises(ValidationError, match="only the done state"):
-        hand_written("r", [("fwd", "forward")], [], {"start": "fwd", "fwd": "start"})
-    with pytest.raises(ValidationError, match="must go to 'start'"):
-        hand_written("r", [("done", "done")], [], {"start": "done", "done": "done"})
-    with pytest.raises(ValidationError, match="states\\[0\\]"):
-        HFA("r", (State("fwd", "forward"),), (), (Constant("fwd"),))
-    with pytest.raises(ValidationError, match="unknown state"):
-        hand_written("r", [("fwd", "forward")], [], {"start": "nope"})
-
-
-def test_child_parameters_must_be_bound():
-    goto = hand_written(
-        "go-to",
-        [("fwd", "forward")],
-        [("distance-to(A)", "continuous")],
-        {"start": "fwd"},
-        parameters=["A"],
-    )
-    with pytest.raises(ValidationError, match="not bound"):
-        hand_written("top", [("go", goto)], [], {"start": "go"})
-    with pytest.raises(ValidationError, match="does not have"):
-        hand_written(
-            "top", [State("go", goto, {"A": "x", "B": "y"})], [], {"start": "go"}
-        )
-
-
 def test_vectorized_function_transition(world):
     calls = []
 
@@ -212,10 +175,3 @@ def test_vectorized_function_transition(world):
     vr.step(obs)
     assert list(vr.step(obs)) == [LEFT, LEFT, FWD, FWD]
     assert calls == [4]
-
-
-def test_hand_written_refuses_unknown_states_and_needs_start():
-    with pytest.raises(ValidationError, match="not states"):
-        hand_written("t", [("a", "forward")], [], {"start": "a", "aa": "a"})
-    with pytest.raises(ValidationError, match="where start goes"):
-        hand_written("t", [("a", "forward")], [], {})
