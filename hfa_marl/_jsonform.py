@@ -170,9 +170,14 @@ def hfa_from_json(
             transitions.append(Constant(field(t, "to", str, tp)))
         elif kind == "tree":
             tree_data = field(t, "tree", dict, tp)
-            transitions.append(
-                Tree(DecisionTree.from_dict(tree_data, where=f"{tp}.tree"))
-            )
+            tree = DecisionTree.from_dict(tree_data, where=f"{tp}.tree")
+            depth = tree_depth(tree_data["nodes"])
+            if depth > MAX_TREE_DEPTH:
+                raise ValidationError(
+                    f"{tp}.tree.nodes: the tree is {depth} levels deep (at most "
+                    f"{MAX_TREE_DEPTH})"
+                )
+            transitions.append(Tree(tree))
         else:
             raise ValidationError(
                 f"{tp}.kind: unknown transition kind {kind!r}; "
@@ -200,3 +205,184 @@ def _locate(message: str, raw_states: list) -> str:
             end = message.find("]", pos)
             return f"{message[pos : end + 1]}: {message}"
     return f"<root>: {message}"
+
+
+# ------------------------------------------------------------ hostile files
+
+#: The most bytes a library, manifest or records file may hold (16 MiB; the shipped
+#: behaviors are a few KB each). Override with the ``HFA_MARL_MAX_FILE_BYTES``
+#: environment variable or the ``max_bytes`` parameter of the readers.
+MAX_FILE_BYTES = 16 * 1024 * 1024
+#: The deepest nesting of objects and lists a JSON file may have (a behavior file
+#: nests 6 levels; records 3).
+MAX_JSON_DEPTH = 32
+#: The most digits an integer in a JSON file may have.
+MAX_INT_DIGITS = 100
+#: The deepest a decision tree in a behavior file may be (a learned C4.5 tree is a
+#: few dozen levels at most; deeper ones would exhaust the recursion of the tools
+#: that draw and print trees).
+MAX_TREE_DEPTH = 200
+
+
+def max_file_bytes(max_bytes: int | None = None) -> int:
+    """The size limit in force: ``max_bytes``, else ``$HFA_MARL_MAX_FILE_BYTES``,
+    else :data:`MAX_FILE_BYTES`."""
+    import os
+
+    if max_bytes is not None:
+        return int(max_bytes)
+    env = os.environ.get("HFA_MARL_MAX_FILE_BYTES")
+    if env:
+        try:
+            return int(env)
+        except ValueError:
+            raise ValueError(
+                f"HFA_MARL_MAX_FILE_BYTES={env!r}: expected a number of bytes"
+            ) from None
+    return MAX_FILE_BYTES
+
+
+def read_regular(path: Any, error: type[Exception], max_bytes: int | None = None,
+                 what: str = "file") -> bytes:
+    """The bytes of ``path``, which must be a regular file of at most the size
+    limit: a FIFO, a device (``/dev/zero``), a socket or a folder raises ``error``
+    at once instead of hanging or reading forever."""
+    import os
+    import stat
+
+    limit = max_file_bytes(max_bytes)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)
+                     | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except OSError as err:
+        raise error(f"{path}: cannot be read: {err.strerror}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a FIFO" if stat.S_ISFIFO(st.st_mode)
+                    else "a folder" if stat.S_ISDIR(st.st_mode)
+                    else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(
+                        st.st_mode)
+                    else "a socket" if stat.S_ISSOCK(st.st_mode) else "special")
+            raise error(f"{path}: not a regular file ({kind}); a {what} must be one")
+        if st.st_size > limit:
+            raise error(
+                f"{path}: {st.st_size} bytes, over the limit of {limit} bytes for a "
+                f"{what} (set HFA_MARL_MAX_FILE_BYTES to raise it)"
+            )
+        chunks, total = [], 0
+        while True:
+            try:
+                chunk = os.read(fd, min(1 << 20, limit + 1 - total))
+            except OSError as err:
+                raise error(f"{path}: cannot be read: {err.strerror}") from None
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > limit:
+                raise error(
+                    f"{path}: over the limit of {limit} bytes for a {what} (it grew "
+                    "while being read; set HFA_MARL_MAX_FILE_BYTES to raise it)"
+                )
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
+class _BigInt(str):
+    """An integer literal too long to convert (found and reported by :func:`loads`)."""
+
+
+def _parse_int(text: str) -> int | _BigInt:
+    digits = len(text.lstrip("-"))
+    return int(text) if digits <= MAX_INT_DIGITS else _BigInt(text)
+
+
+def json_path(parts: list) -> str:
+    out = ""
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out or "<root>"
+
+
+def loads(text: str, where: Any, error: type[Exception],
+          max_depth: int = MAX_JSON_DEPTH) -> Any:
+    """Parse JSON strictly: every problem (bad syntax, nesting deeper than
+    ``max_depth``, an integer of more than :data:`MAX_INT_DIGITS` digits) raises
+    ``error`` naming ``where`` and the line and column or the JSON path."""
+    import json
+
+    try:
+        data = json.loads(text, parse_int=_parse_int)
+    except json.JSONDecodeError as err:
+        raise error(
+            f"{where}: invalid JSON at line {err.lineno} column {err.colno}: {err.msg}"
+        ) from None
+    except RecursionError:
+        line, col = _too_deep_at(text, max_depth)
+        raise error(
+            f"{where}: line {line} column {col}: JSON nested more than {max_depth} "
+            "levels deep"
+        ) from None
+    except ValueError as err:  # pragma: no cover - parse_int guards the known one
+        raise error(f"{where}: invalid JSON: {err}") from None
+    stack: list[tuple[Any, list, int]] = [(data, [], 1)]
+    while stack:
+        value, parts, depth = stack.pop()
+        if isinstance(value, _BigInt):
+            raise error(
+                f"{where}: {json_path(parts)}: an integer of {len(value.lstrip('-'))} "
+                f"digits (at most {MAX_INT_DIGITS})"
+            )
+        if isinstance(value, dict | list):
+            if depth > max_depth:
+                raise error(
+                    f"{where}: {json_path(parts)}: JSON nested more than {max_depth} "
+                    "levels deep"
+                )
+            items = value.items() if isinstance(value, dict) else enumerate(value)
+            for k, v in items:
+                if isinstance(v, dict | list | _BigInt):
+                    stack.append((v, [*parts, k], depth + 1))
+    return data
+
+
+def _too_deep_at(text: str, limit: int) -> tuple[int, int]:
+    """Line and column where the nesting first goes deeper than ``limit``."""
+    depth, in_str, esc, line, col = 0, False, False, 1, 0
+    for ch in text:
+        col += 1
+        if ch == "\n":
+            line, col = line + 1, 0
+        if in_str:
+            if esc:
+                esc = False
+            elif ch == "\\":
+                esc = True
+            elif ch == '"':
+                in_str = False
+        elif ch == '"':
+            in_str = True
+        elif ch in "[{":
+            depth += 1
+            if depth > limit:
+                return line, col
+        elif ch in "]}":
+            depth -= 1
+    return line, col
+
+
+def tree_depth(nodes: list) -> int:
+    """Levels of a checked tree's flat node list (iterative: any depth is safe)."""
+    best, stack = 0, [(0, 1)]
+    while stack:
+        i, d = stack.pop()
+        best = max(best, d)
+        nd = nodes[i]
+        if isinstance(nd, dict) and "inside" in nd:
+            stack.append((nd["inside"], d + 1))
+            stack.append((nd["outside"], d + 1))
+    return best

@@ -13,7 +13,6 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -40,10 +39,12 @@ examples:
   hfa-marl run forage --agents 100 --ticks 1000 --library mylib
   hfa-marl run forage --agents 50 --ticks 400 --gif run.gif
   hfa-marl run go-to --bind A=station --agents 10 --ticks 200
+  hfa-marl run forage-team --agents 50 --team-size 10   # a controller per team
   hfa-marl run hand-coded --agents 100 --env arena_size=200 --env n_food_patches=12""",
     "eval": """\
 examples:
   hfa-marl eval forage hand-coded random --agents 10 100 --seeds 5 --out records.csv
+  hfa-marl eval forage-team forage --agents 50 --team-size 10 --out teams.csv
   hfa-marl eval forage --library mylib --ticks 2000 --out records.json
   hfa-marl eval forage --dask local --out records.csv
   hfa-marl eval forage --dask tcp://scheduler:8786 --agents 1000 --out big.csv""",
@@ -61,7 +62,8 @@ examples:
 examples:
   hfa-marl library list
   hfa-marl library validate mylib
-  hfa-marl library build --out mylib --seed 1""",
+  hfa-marl library build --out mylib --seed 1   # train every shipped behavior
+  hfa-marl library build --shipped              # regenerate the shipped library""",
 }
 
 _DESCRIPTION = """\
@@ -100,17 +102,6 @@ class _Progress:
         if self._started:
             self.bar.update(1)
         self.bar.close()
-
-
-def _demonstrators() -> Any:
-    """The scripted demonstrators and curriculum (``hfa_marl.envs.demonstrators``)."""
-    try:
-        from hfa_marl.envs import demonstrators
-    except ImportError as err:
-        raise HFAError(
-            f"the scripted demonstrators are not available ({err})"
-        ) from None
-    return demonstrators
 
 
 def _library(path: str | None) -> Any:
@@ -190,26 +181,55 @@ def _say(text: str) -> None:
     print(text, flush=True)
 
 
+def _check_out(path: str | Path, flag: str, *, folder: bool) -> Path:
+    """Fail before any work if ``path`` cannot be written: a folder (``folder``)
+    or a file whose every existing ancestor must be a folder."""
+    out = Path(path)
+    if out.exists() and out.is_dir() != folder:
+        raise HFAError(f"{flag} {out}: "
+                       + ("is a file, not a folder" if folder else "is a folder"))
+    for parent in out.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise HFAError(f"{flag} {out}: {parent} is a file, not a folder")
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise HFAError(f"{flag} {out}: {parent} is not writable")
+            break
+    return out
+
+
+def _unused(command: str, options: dict[str, bool]) -> None:
+    """Refuse options the command does not use instead of ignoring them."""
+    given = [opt for opt, on in options.items() if on]
+    if given:
+        raise HFAError(f"{command} does not use {', '.join(given)}")
+
+
 # ------------------------------------------------------------------- commands
 
 
 def cmd_library(args: argparse.Namespace) -> int:
     if args.action == "build":
-        demo = _demonstrators()
-        build = getattr(demo, "build_library", None)
-        if build is None:
+        from hfa_marl.envs.build import build_library
+        from hfa_marl.library import default_library_path
+
+        if not args.out and not args.shipped:
             raise HFAError(
-                "build_library is not available in hfa_marl.envs.demonstrators"
+                "library build: say where to write: --out DIR (a folder of your "
+                "own) or --shipped (regenerate the shipped library in place)"
             )
+        out = default_library_path() if args.shipped else Path(args.out)
+        _check_out(out, "--out", folder=True)  # before the build, not after
         progress = _Progress("build library", None, not args.quiet)
         try:
-            lib = build(args.seed, out=Path(args.out) if args.out else None,
-                        progress=progress)
+            lib = build_library(args.seed, out, progress=progress)
         finally:
             progress.close()
-        where = args.out or getattr(lib, "path", None) or "the shipped library"
-        _say(f"built {len(lib)} behaviors into {where}: {', '.join(sorted(lib))}")
+        _say(f"built {len(lib)} behaviors into {out}: {', '.join(sorted(lib))}")
         return 0
+    _unused(f"library {args.action}", {
+        "--out": args.out is not None, "--shipped": bool(getattr(args, "shipped", 0)),
+        "--seed": args.seed != 0})
     lib = _library(args.dir)
     if args.action == "list":
         _say(f"{len(lib)} behaviors in {lib.path}")
@@ -228,8 +248,9 @@ def _validate(lib: Any) -> int:
     world, parameters bound to ``station``; then run it a few ticks."""
     import numpy as np
 
-    from hfa_marl.controllers import TeamRunner, group_or_team
+    from hfa_marl.controllers import TeamRunner
     from hfa_marl.envs.world import ForagingWorld
+    from hfa_marl.runners import runner_for
 
     problems = 0
     for name in lib.order():
@@ -239,7 +260,7 @@ def _validate(lib: Any) -> int:
         how = f" (with {pairs})" if bind else ""
         try:
             world = ForagingWorld(n_agents=4, max_cycles=20)
-            group = group_or_team(h, world, bind=bind, library=lib)
+            group = runner_for(h, world, bind=bind, library=lib)
             if isinstance(group, TeamRunner):
                 how = " (as a team controller)"
             obs = world.reset(0)
@@ -259,6 +280,9 @@ def _validate(lib: Any) -> int:
 def cmd_show(args: argparse.Namespace) -> int:
     from hfa_marl.display import to_dot, to_text
 
+    if args.png:
+        _check_out(args.png, "--png", folder=False)
+    _unused("show without --png", {"--no-children": args.no_children and not args.png})
     hfa = _hfa(args.behavior, args.library)
     if args.dot:
         sys.stdout.write(to_dot(hfa))
@@ -278,6 +302,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from hfa_marl.analysis.plots import plot_sample_efficiency, plot_yield
     from hfa_marl.analysis.records import load_records
 
+    out = _check_out(args.out, "--out", folder=False)  # before reading or drawing
+    formats = _image_formats()
+    if out.suffix.lower().lstrip(".") not in formats:
+        raise HFAError(
+            f"--out {out}: say the image format by the file's extension: one of "
+            f"{', '.join('.' + f for f in sorted(formats))}"
+        )
     records = load_records(args.records)
     if not records:
         raise ValueError(f"{args.records}: holds no records")
@@ -288,30 +319,44 @@ def cmd_plot(args: argparse.Namespace) -> int:
         fig = plot_yield(records, value=args.value or "yield")
     else:
         fig = plot_sample_efficiency(records, y=args.value or "relative_yield")
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     _say(f"wrote {out} ({kind}, {len(records)} records)")
     return 0
 
 
+def _image_formats() -> set[str]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    return set(FigureCanvasAgg(Figure()).get_supported_filetypes())
+
+
 def _make_actor(behavior: str, world: Any, args: argparse.Namespace) -> Any:
     """A Group (or a team, for a controller) for a library behavior, or a scripted
     baseline."""
     from hfa_marl.analysis.evaluate import BASELINES, baseline_policy
-    from hfa_marl.controllers import group_or_team
+    from hfa_marl.runners import runner_for
 
     if behavior in BASELINES:
         return baseline_policy(behavior, world, seed=args.seed)
     lib = _library(args.library)
-    return group_or_team(_hfa(behavior, args.library, lib), world,
-                         bind=_bindings(args.bind), library=lib)
+    return runner_for(_hfa(behavior, args.library, lib), world,
+                      bind=_bindings(args.bind), library=lib,
+                      team_size=args.team_size)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from hfa_marl.analysis.plots import animate_run, record_run
     from hfa_marl.envs.world import ForagingWorld
 
+    if args.gif:
+        _check_out(args.gif, "--gif", folder=False)
+    if args.frames:
+        _check_out(args.frames, "--frames", folder=True)
+    _unused("run without --gif or --frames", {
+        "--frame-every": args.frame_every is not None and not (args.gif or args.frames),
+    })
     env = _env_kwargs(args.env, args.agents)
     world = ForagingWorld(**env, n_agents=args.agents, max_cycles=args.ticks)
     actor = _make_actor(args.behavior, world, args)
@@ -369,12 +414,13 @@ def _dask_executor(address: str, workers: int | None) -> tuple[Any, Callable[[],
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from hfa_marl.analysis.evaluate import BASELINES, evaluate
+    from hfa_marl.analysis.evaluate import BASELINES, EvaluationError, evaluate
     from hfa_marl.analysis.records import format_table, save_records, summarize
 
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".json"):
         raise ValueError(f"--out {out}: records are written as .csv or .json")
+    _check_out(out, "--out", folder=False)  # before the episodes, not after
     library = None
     if any(b not in BASELINES for b in args.behaviors):
         library = _library(args.library)
@@ -387,8 +433,15 @@ def cmd_eval(args: argparse.Namespace) -> int:
                            seeds=range(args.seeds), ticks=args.ticks,
                            env_kwargs=env or None,
                            bind=_bindings(args.bind), executor=executor,
+                           team_size=args.team_size,
                            progress=not args.quiet, library=library,
                            max_workers=args.workers)
+    except EvaluationError as err:  # keep what finished, marked as incomplete
+        save_records(err.records, out, incomplete=str(err))
+        raise HFAError(
+            f"{err}; wrote the {len(err.records)} finished records to {out}, "
+            "marked incomplete"
+        ) from None
     finally:
         close()
     save_records(records, out)
@@ -404,28 +457,29 @@ def cmd_train(args: argparse.Namespace) -> int:
 
         return int(trainer.main(args.behavior, out=out, seed=args.seed,
                                 library=args.library) or 0)
+    from hfa_marl.envs.lessons import FORAGE, train_forage_hierarchy
     from hfa_marl.library import Library
 
-    demo = _demonstrators()
-    forage_family = ("go-to", "harvest", "deposit", "forage")
-    progress = _Progress(f"train {args.behavior}", 4 if args.behavior in forage_family
-                         else None, not args.quiet)
+    _check_out(out, "--out", folder=True)  # before the training, not after
+    trainable = _trainable()
+    if trainable is not None and args.behavior not in trainable:
+        raise HFAError(
+            f"no scripted demonstrator trains {args.behavior!r}; trainable: "
+            f"{sorted(trainable)}"
+        )
+    progress = _Progress(f"train {args.behavior}", len(FORAGE)
+                         if args.behavior in FORAGE else None, not args.quiet)
     try:
-        if args.behavior in forage_family:
-            from hfa_marl.analysis.demo import _clear_logs
+        if args.behavior in FORAGE:
+            from hfa_marl.analysis.demo import clear_logs
 
-            _clear_logs(out / "logs")  # a session would resume from an old log
-            lib = demo.train_forage_hierarchy(args.seed, progress=progress,
-                                              log_dir=out / "logs")
+            clear_logs(out / "logs")  # a session would resume from an old log
+            lib = train_forage_hierarchy(args.seed, progress=progress,
+                                         log_dir=out / "logs")
         else:
-            build = getattr(demo, "build_library", None)
-            if build is None:
-                raise HFAError(
-                    f"only {list(forage_family)} can be trained by script in this "
-                    "build (build_library is missing)"
-                )
-            with tempfile.TemporaryDirectory() as tmp:
-                lib = build(args.seed, out=Path(tmp), progress=progress)
+            from hfa_marl.envs.build import train_library
+
+            lib = train_library(args.seed, progress=progress)
     finally:
         progress.close()
     if args.behavior not in lib:
@@ -434,18 +488,50 @@ def cmd_train(args: argparse.Namespace) -> int:
             f"{sorted(lib)}"
         )
     chosen = Library([lib[args.behavior]])
+    stale = chosen.stale_dependents(out)
+    if stale and args.with_dependents:
+        missing = [d for d in stale if d not in lib]
+        if missing:
+            raise HFAError(
+                f"{out}: {', '.join(missing)} {'is' if len(missing) == 1 else 'are'} "
+                f"built on {args.behavior!r} but no scripted demonstrator trains "
+                "them; save to another folder"
+            )
+        for d in stale:  # retrained by this run on the new behavior
+            chosen.add(lib[d])
+    elif stale:
+        deps = ", ".join(stale)
+        raise HFAError(
+            f"{out}: {deps} in that folder {'is' if len(stale) == 1 else 'are'} "
+            f"built on the {args.behavior!r} it holds; saving a new "
+            f"{args.behavior!r} alone would leave them running a child they were "
+            "never trained on. Pass --with-dependents to save them retrained by "
+            "this run too, or --out another folder"
+        )
     chosen.save(out)
     _say(f"trained {args.behavior}; saved {', '.join(chosen.order())} to {out}")
     return 0
 
 
+def _trainable() -> set[str] | None:
+    """The behaviors the scripted demonstrators train (None: unknown)."""
+    try:
+        from hfa_marl.envs.coach import NAME as TEAM
+        from hfa_marl.envs.lessons import FORAGE, NAVIGATION
+    except ImportError:
+        return None
+    return {*FORAGE, TEAM, *NAVIGATION}
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from hfa_marl.analysis.demo import run_demo
+    from hfa_marl.envs.lessons import train_forage_hierarchy
 
+    _check_out(args.out, "--out", folder=True)  # before the training, not after
     run_demo(Path(args.out), agents=args.agents, seeds=args.seeds, ticks=args.ticks,
              quick=args.quick, seed=args.seed, gif=not args.no_gif,
              workers=args.workers, progress=not args.quiet, say=_say,
-             trainer=_demonstrators().train_forage_hierarchy)
+             trainer=train_forage_hierarchy)
     return 0
 
 
@@ -498,6 +584,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="demonstrate at the keyboard instead of by script")
     t.add_argument("--library", metavar="DIR",
                    help="library of existing behaviors (interactive training)")
+    t.add_argument("--with-dependents", action="store_true",
+                   help="if DIR holds behaviors built on this one (forage on go-to), "
+                   "save them too, retrained by this run on the new version "
+                   "(without it such a save is refused)")
     t.set_defaults(func=cmd_train)
 
     r = command("run", "run a behavior (a library HFA, hand-coded or random) on N "
@@ -516,6 +606,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--frame-every", type=_positive, default=None, metavar="K",
                    help="a frame every K ticks (default: about 60 frames)")
     r.add_argument("--fps", type=_positive, default=12)
+    r.add_argument("--team-size", type=_positive, default=None, metavar="K",
+                   help="a team controller: consecutive teams of K agents (default: "
+                        "one team of all); an ordinary behavior ignores it")
     r.set_defaults(func=cmd_run)
 
     e = command("eval", "batch evaluation: one episode per (behavior, agent count, "
@@ -529,6 +622,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--library", metavar="DIR", help="default: the shipped library")
     e.add_argument("--bind", action="append", metavar="PARAM=TARGET")
     e.add_argument("--env", action="append", metavar="KEY=VALUE")
+    e.add_argument("--team-size", type=_positive, default=None, metavar="K",
+                   help="team controllers: consecutive teams of K agents (default: "
+                        "one team of all); ordinary behaviors ignore it")
     e.add_argument("--workers", type=_nonneg, default=None,
                    help="processes (default min(2, cores); 0: this process)")
     e.add_argument("--dask", metavar="ADDRESS",
@@ -559,11 +655,25 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("action", choices=("list", "validate", "build"))
     lb.add_argument("dir", nargs="?", metavar="DIR",
                     help="library folder (list, validate; default: the shipped one)")
-    lb.add_argument("--out", metavar="DIR", help="build: where to write "
-                    "(default: the shipped library folder)")
+    where = lb.add_mutually_exclusive_group()
+    where.add_argument("--out", metavar="DIR", help="build: the folder to write")
+    where.add_argument("--shipped", action="store_true",
+                       help="build: regenerate the shipped library in place "
+                       "(build needs --out or --shipped)")
     lb.add_argument("--seed", type=_nonneg, default=0, help="build: training seed")
     lb.set_defaults(func=cmd_library)
     return p
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's final flush into a closed
+    pipe is silent too."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 def _one_line(err: BaseException) -> str:
@@ -582,7 +692,10 @@ def main(argv: list[str] | None = None) -> int:
         return int(exit_.code or 0) if not isinstance(exit_.code, str) else 2
     try:
         return int(args.func(args))
-    except (HFAError, ValueError, OSError, LookupError) as err:
+    except BrokenPipeError:  # `hfa-marl ... | head`: the reader left; say nothing
+        _quiet_stdout()
+        return 141  # 128 + SIGPIPE, what a shell reports for a killed writer
+    except (HFAError, ValueError, OSError) as err:
         print(f"{PROG}: error: {_one_line(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -3,10 +3,12 @@ agents, with certain agents in control of teams of other agents").
 
 A controller is an ordinary HFA, trained, saved and run like any behavior. What makes
 it a controller is the world it runs on: a :class:`Team`. A team *is* a world in the
-sense of :mod:`hfa_marl.grounding` (``columns``, ``column_kinds``, ``actions``), one
-row per team, so everything that trains or runs an HFA on a world works on it
-unchanged: ``TrainingSession.start(team, 0)``, ``Group(controller, team)``, the
-reference :class:`~hfa_marl.runtime.Runner` and the vectorized runtime.
+sense of :class:`hfa_marl.grounding.World` (``columns``, ``column_kinds``,
+``actions``, ``reset``, ``observe``, ``step``), one row per team, wrapping the world
+its members act in, so everything that trains or runs an HFA on a world works on it
+unchanged: ``TrainingSession.start(team, 0)``, the episode loop that demonstrates a
+behavior, ``Group(controller, team)``, the reference
+:class:`~hfa_marl.runtime.Runner` and the vectorized runtime.
 
 **Features** (``Team.columns``) are aggregates over the team's members, computed with
 numpy from the members' observation rows, one reduction per statistic for all
@@ -21,6 +23,22 @@ columns and teams at once:
   ``team-<stat>-base(T)``, e.g. ``team-min-distance-to(nearest-food)``: the slot stays
   a slot, so a controller may take parameters like any behavior
   (``team-mean-distance-to(A)``). All aggregates are continuous.
+
+**Team targets**: what a team builds from what its members sense, offered to the
+members' behaviors as ground targets. With a world that offers
+:class:`hfa_marl.grounding.Spatial` (where its agents are, where each senses a
+target, distances and bearings in its own conventions) a team builds ``team-food``:
+of the patches with food its members currently see (their ``nearest-food``), the one
+nearest to the team's centroid (the centroid, not the member who saw it, so that
+every member converges on the same patch). A member's ``distance-to(team-food)`` and
+``angle-to(team-food)`` are computed from its own position; ``team-sees-food`` is
+1.0 when any member sees food. With no member seeing food the two read as
+``nearest-food`` does with nothing in sight (the world's sentinel distance, angle 0)
+and ``team-sees-food`` is 0; the controller's row has ``team-sees-food`` too. So a
+command such as ``go-to__A__team-food`` recruits the whole team to what one member
+found. A world without the protocol simply offers no team targets. A team over
+teams with ``share=True`` passes its own targets down: a squad's ``team-food`` is
+then its coordinator's (what any agent of the whole team sees), so targets compose.
 
 **Atomic behaviors** (``Team.actions``) are *commands*: "run behavior X with bindings
 Y on every member". A command is a library behavior of the member world with its
@@ -53,12 +71,16 @@ parent stays in the state. There is one :class:`~hfa_marl.vectorized.VectorRunti
 per command over all the team's members; each tick every command in use advances its
 members in one pass.
 
-**One tick** (:class:`TeamRunner`): ``rows = team.observe(obs)`` (aggregates of the
-world as the last action left it, done flags as the members' last tick left them),
-the controllers decide and perform on ``rows`` (their transition sees the members'
-done fraction of the same tick, as a parent sees its child's done flag), then
-``team.step(commands)`` issues changed commands and advances the members, returning
-one atomic action per member. ``observe`` must precede each ``step``.
+**One tick** (:class:`TeamRunner`, which runs the controllers beside other runners
+on the bottom world): ``rows = team.sense(obs)`` (aggregates of the world as the last
+action left it, done flags as the members' last tick left them), the controllers
+decide and perform on ``rows`` (their transition sees the members' done fraction of
+the same tick, as a parent sees its child's done flag), then
+``team.command(commands)`` issues changed commands and advances the members,
+returning one atomic action per member. ``sense`` must precede each ``command``.
+As a World, ``team.step(commands)`` does the same and steps the bottom world (its
+other agents idle), returning the teams' rows, rewards (the sum of each team's) and
+flags.
 
 **Controllers of controllers** follow by construction: a team's member world may
 itself be a :class:`Team`. Its members are then the lower teams (its rows), its
@@ -66,8 +88,8 @@ aggregates are over their aggregate rows (``team-mean-team-mean(food-stored-in-m
 or ``team-done-fraction``: the fraction of lower controllers that raised done), and
 its commands are controller behaviors of the lower team world (``forage-team``) or
 the lower team's own commands (``deposit``: every lower team is commanded to deposit).
-``observe`` and ``step`` take and return the *bottom* world's arrays, passing through
-every level, so a :class:`TeamRunner` drives any depth of hierarchy.
+``sense`` and ``command`` take and return the *bottom* world's arrays, passing
+through every level, so a :class:`TeamRunner` drives any depth of hierarchy.
 
 Recording caveat: ``TrainingSession`` records the default example ``<S_j, f, S_j>``
 with the features ``f`` read before the switch, so the ``team-done-fraction`` it
@@ -85,7 +107,7 @@ import numpy as np
 
 from hfa_marl.errors import GroundingError, HFAError, ValidationError
 from hfa_marl.features import FeatureKind, format_feature, is_valid_name, parse_feature
-from hfa_marl.grounding import schema_of, top_binding
+from hfa_marl.grounding import Spatial, schema_of, top_binding
 from hfa_marl.groups import Group
 from hfa_marl.model import DONE_BEHAVIOR, HFA, IDLE, START, State
 from hfa_marl.rng import agent_keys
@@ -95,15 +117,16 @@ __all__ = [
     "DONE_FRACTION",
     "SEP",
     "STATS",
+    "TEAM_TARGETS",
     "Command",
     "Team",
     "TeamRunner",
     "aggregate_name",
     "command_name",
     "controller_commands",
-    "group_or_team",
     "parse_command",
     "resolve_command",
+    "sees_column",
 ]
 
 #: Separator of a command name's parts: ``go-to__A__station``.
@@ -115,6 +138,17 @@ STATS = ("mean", "min", "max", "fraction")
 _RESERVED = (IDLE, DONE_BEHAVIOR, START)
 _CON = FeatureKind.CONTINUOUS.value
 _CAT = FeatureKind.CATEGORICAL.value
+_TOR = FeatureKind.TOROIDAL.value
+#: The ground target a member senses food by.
+SENSED_FOOD = "nearest-food"
+#: The team targets a team builds by default (when its world is Spatial): name ->
+#: the ground target each member senses it from.
+TEAM_TARGETS = {"team-food": SENSED_FOOD}
+
+
+def sees_column(target: str) -> str:
+    """``team-sees-food`` for ``team-food``: whether any member sees one."""
+    return "team-sees-" + target.removeprefix("team-")
 
 
 # ------------------------------------------------------------------------ commands
@@ -145,22 +179,6 @@ class Command(State):
                 f"command {self.name!r}: atomic action {self.behavior!r} takes no "
                 "bindings"
             )
-
-
-def group_or_team(
-    behavior: HFA, world: object, *, bind: Mapping[str, str] | None = None,
-    library: Mapping[str, HFA] | None = None,
-) -> Group | TeamRunner:
-    """Run ``behavior`` on every agent of ``world``: a :class:`Group` for an ordinary
-    behavior, a :class:`TeamRunner` (one team of all agents) for a controller, whose
-    atomic behaviors are commands to a team rather than actions of the world."""
-    try:
-        return Group(behavior, world, bind=bind)
-    except GroundingError:
-        if library is None:
-            raise
-        team = Team.for_controller(behavior, world, library)
-        return TeamRunner(behavior, team, bind=bind, library=library)
 
 
 def command_name(behavior: HFA | str, bindings: Mapping[str, str] | None = None) -> str:
@@ -296,7 +314,10 @@ class Team:
     :func:`resolve_command`). ``teams``: the member rows of each team (disjoint,
     non-empty); default one team of every row. ``aggregate``: the member columns to
     aggregate (default all that are not toroidal); ``stats``: the statistics of
-    continuous columns.
+    continuous columns. ``targets``: team target -> the ground target members sense
+    it by (default :data:`TEAM_TARGETS` when the bottom world is
+    :class:`~hfa_marl.grounding.Spatial`, else none); ``share``: pass this team's
+    targets down to the teams below (the member world must be a Team).
     """
 
     def __init__(
@@ -309,14 +330,20 @@ class Team:
         aggregate: Sequence[str] | None = None,
         stats: Sequence[str] = STATS,
         stochastic: bool = True,
+        targets: Mapping[str, str] | None = None,
+        share: bool = False,
     ):
         self.world = world
         self.member_columns, self.member_actions = schema_of(world)
         n_rows = _row_count(world)
         self._init_teams(teams, n_rows)
+        self._init_targets(targets, share)
         self._init_commands(commands, library, stochastic)
         self._init_columns(world, aggregate, stats)
-        self.reset()
+        #: the team of each agent in :attr:`agents` (-1: an agent of the bottom world
+        #: that a lower team holds but none of ours does)
+        self._agent_team = self._teams_of_agents()
+        self.reset_members()
 
     # -- construction -------------------------------------------------------------
 
@@ -355,6 +382,50 @@ class Team:
         self._all_rows = len(members) == n_rows and bool(
             np.array_equal(members, np.arange(n_rows)))
 
+    def _init_targets(self, targets: Mapping[str, str] | None, share: bool) -> None:
+        """Team targets: what the team builds from what its members sense."""
+        bottom = self.bottom
+        spatial = isinstance(bottom, Spatial)
+        if targets is None:
+            has_food = f"distance-to({SENSED_FOOD})" in schema_of(bottom)[0]
+            targets = dict(TEAM_TARGETS) if spatial and has_food else {}
+        elif targets and not spatial:
+            raise GroundingError(
+                f"team targets {sorted(targets)}: the world {type(bottom).__name__} "
+                "offers no positions of what its agents sense (grounding.Spatial)")
+        for name in targets:
+            if not is_valid_name(name) or not name.startswith("team-") or SEP in name:
+                raise ValidationError(
+                    f"team target {name!r}: a name starting with 'team-'")
+        #: team target -> the ground target each member senses it from
+        self.targets: dict[str, str] = dict(targets)
+        self.share = bool(share)
+        if share and not isinstance(self.world, Team):
+            raise ValidationError("share=True passes team targets down to lower "
+                                  "teams: the member world must be a Team")
+        # a lower team whose targets come from above uses those of the upper team
+        self._shared: dict[str, tuple[np.ndarray, np.ndarray]] | None = None
+        if share:
+            lower = self.world
+            missing = sorted(set(self.targets) - set(lower.targets))  # type: ignore
+            if missing:
+                raise ValidationError(
+                    f"share=True: the lower teams build no {missing} to take from "
+                    "above (give them the same targets)")
+            lower._shared = {}  # type: ignore[union-attr]
+        #: what the members' behaviors see: the member world's columns, then per
+        #: team target its distance, angle and whether the team sees one
+        extra, kinds = [], []
+        if not isinstance(self.world, Team):
+            for name in self.targets:
+                extra += [f"distance-to({name})", f"angle-to({name})",
+                          sees_column(name)]
+                kinds += [_CON, _TOR, _CAT]
+        self.view_columns = (*self.member_columns, *extra)
+        self._extra_kinds = tuple(kinds)
+        self._extra: np.ndarray | None = None
+        self._sees = np.zeros((self.n_teams, len(self.targets)), dtype=bool)
+
     def _init_commands(self, commands: Sequence, library: Mapping[str, HFA] | None,
                        stochastic: bool) -> None:
         specs = [c for c in commands if c != IDLE]
@@ -381,7 +452,8 @@ class Team:
         for k, c in enumerate(cmds):
             if isinstance(c.behavior, HFA):
                 self._runtimes.append(VectorRuntime(
-                    c.behavior, self.world, bind=c.bindings, stochastic=stochastic))
+                    c.behavior, (self.view_columns, self.member_actions),
+                    bind=c.bindings, stochastic=stochastic))
             else:
                 if c.behavior not in index:
                     raise GroundingError(
@@ -419,11 +491,14 @@ class Team:
                     names.append(aggregate_name(s, c))
                     stat_of.append(STATS.index(s))
                     col_of.append(j)
+        n_aggregates = len(names)
+        names += [sees_column(t) for t in self.targets]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ValidationError(f"aggregate columns clash: {dup}")
         self.columns: tuple[str, ...] = tuple(names)
-        self.column_kinds: tuple[str, ...] = (_CON,) * len(names)
+        self.column_kinds: tuple[str, ...] = (
+            (_CON,) * n_aggregates + (_CAT,) * len(self.targets))
         self.column_index: Mapping[str, int] = {c: i for i, c in enumerate(names)}
         used = sorted(set(col_of))
         pos = {c: i for i, c in enumerate(used)}
@@ -431,6 +506,14 @@ class Team:
         self._stat_of = np.asarray(stat_of, dtype=np.intp)
         self._col_pos = np.asarray([pos[c] for c in col_of], dtype=np.intp)
         self._stats_needed = sorted(set(stat_of))
+
+    def _teams_of_agents(self) -> np.ndarray:
+        if not isinstance(self.world, Team):
+            return self.team_of
+        of_row = np.full(self.world.n_teams, -1, dtype=np.intp)
+        of_row[self.members] = self.team_of
+        lower = self.world._agent_team
+        return np.where(lower >= 0, of_row[np.maximum(lower, 0)], -1)
 
     # -- world protocol -------------------------------------------------------------
 
@@ -455,9 +538,9 @@ class Team:
 
     # -- running --------------------------------------------------------------------
 
-    def reset(self, seed: int | np.random.Generator | None = None) -> None:
+    def reset_members(self, seed: int | np.random.Generator | None = None) -> None:
         """No command yet (members idle); ``seed`` fixes the members' random streams
-        (each issue draws fresh ones from it)."""
+        (each issue draws fresh ones from it). The world is left as it is."""
         self._rng = np.random.default_rng(seed)
         m = len(self.members)
         for rt in self._runtimes:
@@ -470,7 +553,44 @@ class Team:
         self._last = np.full(self.n_teams, self.idle, dtype=np.int64)
         self._rows: np.ndarray | None = None
         if isinstance(self.world, Team):
-            self.world.reset(self._rng)
+            self.world.reset_members(self._rng)
+
+    # -- the World protocol: the team's rows, stepping the bottom world -----------
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Reset the bottom world and the members (from ``seed``); the teams' first
+        rows."""
+        obs = self.bottom.reset(seed)
+        self.reset_members(seed)
+        return self.sense(obs)
+
+    def observe(self) -> np.ndarray:
+        """The teams' rows for the bottom world's current state."""
+        return self.sense(self.bottom.observe())
+
+    def step(
+        self, commands: Sequence[int] | np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """One tick of the whole hierarchy: the members act on ``commands`` (one per
+        team, indices into :attr:`actions`), the bottom world's other agents idle.
+        Returns the teams' rows, each team's reward (the sum of its agents'), and
+        whether all of a team's agents terminated / truncated."""
+        bottom = self.bottom
+        if self._rows is None:
+            self.sense(bottom.observe())
+        actions = np.full(bottom.n_agents, bottom.actions.index(IDLE), dtype=np.int64)
+        actions[self.agents] = self.command(commands)
+        obs, rewards, terms, truncs = bottom.step(actions)
+        team = self._agent_team
+        mine = team >= 0
+        who, t = self.agents[mine], team[mine]
+        n = np.bincount(t, minlength=self.n_teams)
+        reward = np.bincount(t, weights=np.asarray(rewards, np.float64)[who],
+                             minlength=self.n_teams)
+        term = np.bincount(t, weights=np.asarray(terms)[who], minlength=self.n_teams)
+        trunc = np.bincount(t, weights=np.asarray(truncs)[who],
+                            minlength=self.n_teams)
+        return (self.sense(obs), reward.astype(np.float32), term == n, trunc == n)
 
     def member_done(self) -> np.ndarray:
         """(members,) bool: whose current command behavior has raised done."""
@@ -487,15 +607,16 @@ class Team:
         """The members' observation rows (of the member world) from the bottom
         world's observations; a lower Team observes here."""
         if isinstance(self.world, Team):
-            rows = self.world.observe(obs)
+            rows = self.world.sense(obs)
         else:
             rows = np.asarray(obs)
         return rows if self._all_rows else rows[self.members]
 
-    def observe(self, obs: np.ndarray) -> np.ndarray:
+    def sense(self, obs: np.ndarray) -> np.ndarray:
         """(n_teams, len(columns)) float64 aggregates, from the bottom world's
         observations (the world as the last action left it). Call once a tick,
-        before :meth:`step`."""
+        before :meth:`command`."""
+        self._compute_targets(obs)  # before a lower team senses: it may share them
         rows = self.member_rows(obs)
         if rows.ndim != 2 or rows.shape[1] != len(self.member_columns):
             raise ValueError(
@@ -519,15 +640,73 @@ class Team:
         out = np.empty((self.n_teams, len(self.columns)))
         out[:, 0] = np.add.reduceat(self.member_done().astype(np.float64),
                                     starts) / self.sizes
-        out[:, 1:] = mats[self._stat_of, :, self._col_pos].T
+        k = len(self.targets)
+        out[:, 1:len(self.columns) - k] = mats[self._stat_of, :, self._col_pos].T
+        if k:
+            out[:, len(self.columns) - k:] = self._sees
+        if self._extra is not None:  # the members see the team targets too
+            self._rows = np.hstack([rows, self._extra[self.members]])
         return out
 
-    def step(self, commands: Sequence[int] | np.ndarray) -> np.ndarray:
+    def _compute_targets(self, obs: np.ndarray) -> None:
+        """Each team target of each team, and what each member sees of it."""
+        if not self.targets:
+            return
+        bottom = self.bottom
+        n = bottom.n_agents  # type: ignore[attr-defined]
+        agents, team = np.asarray(self.agents), self._agent_team
+        mine = team >= 0
+        a, t = agents[mine], team[mine]
+        cols = []
+        for j, (name, sensed) in enumerate(self.targets.items()):
+            if self._shared is not None and name in self._shared:
+                xy, valid = self._shared[name]
+                sees = np.zeros(self.n_teams, dtype=bool)
+                np.logical_or.at(sees, t, valid[a])
+            else:
+                xy, valid, sees = self._team_target(bottom, sensed, a, t, n)
+            self._sees[:, j] = sees
+            if self.share:
+                self.world._shared[name] = (xy, valid)  # type: ignore[union-attr]
+            if not isinstance(self.world, Team):
+                dist, ang = bottom.relative(xy, valid)  # type: ignore[attr-defined]
+                cols += [dist, ang, valid.astype(np.float64)]
+        if cols:
+            self._extra = np.column_stack(cols)
+
+    def _team_target(self, bottom: Spatial, sensed: str, a: np.ndarray,
+                     t: np.ndarray, n: int
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Of the targets the team's agents sense, the one nearest to the team's
+        centroid: its position for every agent of the team (``xy``, (n, 2)),
+        whether the team sees one (``valid`` per agent, ``sees`` per team)."""
+        pos, ok = bottom.target_positions(sensed)
+        me = np.asarray(bottom.positions, dtype=np.float64)[a]
+        count = np.bincount(t, minlength=self.n_teams).astype(np.float64)
+        cx = np.bincount(t, weights=me[:, 0], minlength=self.n_teams) / count
+        cy = np.bincount(t, weights=me[:, 1], minlength=self.n_teams) / count
+        p = np.asarray(pos, dtype=np.float64)[a]
+        d = np.hypot(p[:, 0] - cx[t], p[:, 1] - cy[t])
+        cand = np.flatnonzero(np.asarray(ok)[a])  # only the agents that see one
+        best = np.zeros((self.n_teams, 2))
+        sees = np.zeros(self.n_teams, dtype=bool)
+        if len(cand):
+            order = cand[np.lexsort((d[cand], t[cand]))]  # by team, nearest first
+            first = order[np.r_[True, t[order][1:] != t[order][:-1]]]
+            best[t[first]] = p[first]
+            sees[t[first]] = True
+        xy = np.zeros((n, 2))
+        valid = np.zeros(n, dtype=bool)
+        xy[a] = best[t]
+        valid[a] = sees[t]
+        return xy, valid, sees
+
+    def command(self, commands: Sequence[int] | np.ndarray) -> np.ndarray:
         """Apply one controller action per team (indices into ``actions``) and
         advance the members one tick. Returns one atomic action per agent of the
-        bottom world listed in :attr:`agents`."""
+        bottom world listed in :attr:`agents` (the bottom world is not stepped)."""
         if self._rows is None:
-            raise HFAError("Team.step: call observe(obs) first, once every tick")
+            raise HFAError("Team.command: call sense(obs) first, once every tick")
         rows, self._rows = self._rows, None
         cmd = np.array(commands, dtype=np.int64).reshape(-1)  # a copy: kept as _last
         if cmd.shape != (self.n_teams,) or cmd.min() < 0 or cmd.max() > self.idle:
@@ -564,7 +743,7 @@ class Team:
         if isinstance(self.world, Team):
             lower = np.full(self.world.n_teams, self.world.idle, dtype=np.int64)
             lower[self.members] = out
-            return self.world.step(lower)
+            return self.world.command(lower)
         return out
 
     def runtime(self, command: str) -> VectorRuntime | None:
@@ -615,12 +794,12 @@ class TeamRunner:
         """Start the controllers and the members over; ``seed`` fixes both."""
         team_seed, ctrl_seed = (np.random.default_rng(seed)
                                 .integers(0, 2**63 - 1, size=2).tolist())
-        self.team.reset(team_seed)
+        self.team.reset_members(team_seed)
         self.group.reset(ctrl_seed)
 
     def act_array(self, obs: np.ndarray) -> np.ndarray:
         """One tick: observe the teams, the controllers choose commands, the members
         act. Returns actions aligned with :attr:`indices`."""
-        rows = self.team.observe(obs)
+        rows = self.team.sense(obs)
         self.commands = self.group.act_array(rows)
-        return self.team.step(self.commands)
+        return self.team.command(self.commands)

@@ -88,20 +88,21 @@ def build_report(session: TrainingSession) -> TrainingReport:
             thin = (f"all {len(exs)} -> {labels[0]}",) if len(exs) <= 2 else ()
             rows.append(StateReport(s.name, len(exs), 1, 1.0, 1.0, thin))
             continue
-        tree = session._fit([e.row() for e in exs], labels)
+        tree = session.fit_tree(exs)
+        t = tree.tree_
         leaves = tree.apply(np.array([e.row() for e in exs], dtype=np.float64))
-        pred = tree.classes_[tree.leaf_plurality_[leaves]]
+        pred = tree.classes_[t.plurality[leaves]]
         acc = float(np.mean(pred == np.array(labels)))
-        purity = float(np.mean(tree.leaf_proba_[leaves].max(axis=1)))
+        purity = float(np.mean(t.proba[leaves].max(axis=1)))
         thin = []
-        for leaf in range(len(tree.leaf_counts_)):
-            n = float(tree.leaf_counts_[leaf].sum())
+        for leaf in range(t.n_leaves):
+            n = float(t.counts[leaf].sum())
             if n <= 2:
-                cls = tree.classes_[int(tree.leaf_plurality_[leaf])]
+                cls = tree.classes_[int(t.plurality[leaf])]
                 thin.append(f"leaf {leaf}: {n:g} example(s) -> {cls}")
         rows.append(
             StateReport(
-                s.name, len(exs), len(tree.leaf_counts_), acc, purity, tuple(thin)
+                s.name, len(exs), t.n_leaves, acc, purity, tuple(thin)
             )
         )
     notes = []

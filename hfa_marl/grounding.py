@@ -1,8 +1,9 @@
 """Grounding a behavior against a world: bindings to ground targets, features to
 column indices, atomic behaviors to action indices.
 
-The core knows nothing about any world except what it offers: ``columns`` (the names
-of its feature columns) and ``actions`` (its atomic behaviors, in action order).
+The core knows nothing about any world except what it offers (:class:`Schema`):
+``columns`` (the names of its feature columns), ``column_kinds`` and ``actions`` (its
+atomic behaviors, in action order); a :class:`World` also runs its agents on arrays.
 """
 
 from __future__ import annotations
@@ -10,32 +11,119 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Protocol, runtime_checkable
 
+import numpy as np
+
 from hfa_marl.errors import GroundingError
 from hfa_marl.model import DONE_BEHAVIOR, HFA, IDLE
 
 
 @runtime_checkable
-class World(Protocol):
-    """What an HFA needs from a world: named feature columns and atomic actions."""
+class Schema(Protocol):
+    """What grounding an HFA needs from a world: named feature columns, the feature
+    kind of each (:class:`~hfa_marl.features.FeatureKind` values) and the atomic
+    behaviors, in action order."""
 
     @property
     def columns(self) -> Sequence[str]: ...
 
     @property
+    def column_kinds(self) -> Sequence[str]: ...
+
+    @property
     def actions(self) -> Sequence[str]: ...
+
+
+@runtime_checkable
+class World(Schema, Protocol):
+    """A world whose agents act all at once, on arrays: one observation row per
+    agent (its columns), one action index per agent. The foraging world's batched
+    core, a :class:`~hfa_marl.controllers.Team` (whose agents are teams) and the
+    tests' table world satisfy it; a runtime, a group and a training session need
+    nothing else."""
+
+    @property
+    def n_agents(self) -> int: ...
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Start an episode; the first observations, (n_agents, len(columns))."""
+        ...
+
+    def observe(self) -> np.ndarray:
+        """The observations of the current state."""
+        ...
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """One tick with one action per agent: (observations, rewards,
+        terminations, truncations)."""
+        ...
+
+
+@runtime_checkable
+class Spatial(Protocol):
+    """What a world may offer so that teams can build targets from what their
+    members sense (:class:`~hfa_marl.controllers.Team`'s ``team-food``): where the
+    agents are, where a ground target is as each agent senses it, and the distance
+    and bearing of points from each agent in the world's own column conventions. The
+    core computes nothing spatial itself; a world without this offers no team
+    targets."""
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(n_agents, 2) agent positions."""
+        ...
+
+    @property
+    def headings(self) -> np.ndarray:
+        """(n_agents,) agent headings."""
+        ...
+
+    def target_positions(self, target: str) -> tuple[np.ndarray, np.ndarray]:
+        """Where the ground target ``target`` is as each agent senses it: (n, 2)
+        positions and (n,) bools, False where the agent senses none."""
+        ...
+
+    def relative(
+        self, points: np.ndarray, valid: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``distance-to`` and ``angle-to`` values of ``points[i]`` from agent ``i``;
+        where ``valid`` is False, the values of a target nothing senses."""
+        ...
+
+
+def _schema_holder(world: object) -> object | None:
+    """The world itself, or the raw env under a PettingZoo wrapper."""
+    for obj in (world, getattr(world, "unwrapped", None)):
+        if obj is not None and hasattr(obj, "columns") and hasattr(obj, "actions"):
+            return obj
+    return None
 
 
 def schema_of(world: object) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(columns, actions) of a world, a PettingZoo env (via ``unwrapped``) or a pair."""
     if isinstance(world, tuple) and len(world) == 2:
         return tuple(world[0]), tuple(world[1])
-    for obj in (world, getattr(world, "unwrapped", None)):
-        if obj is not None and hasattr(obj, "columns") and hasattr(obj, "actions"):
-            return tuple(obj.columns), tuple(obj.actions)
-    raise GroundingError(
-        f"{type(world).__name__} offers no 'columns' and 'actions'; "
-        "pass a world, an env, or a (columns, actions) pair"
-    )
+    obj = _schema_holder(world)
+    if obj is None:
+        raise GroundingError(
+            f"{type(world).__name__} offers no 'columns' and 'actions'; "
+            "pass a world, an env, or a (columns, actions) pair"
+        )
+    return tuple(obj.columns), tuple(obj.actions)  # type: ignore[attr-defined]
+
+
+def column_kinds(world: object) -> tuple[str, ...]:
+    """The feature kind of each column of ``world``; empty when the world does not
+    say (a (columns, actions) pair)."""
+    obj = _schema_holder(world)
+    kinds = tuple(getattr(obj, "column_kinds", ()) or ()) if obj is not None else ()
+    if kinds and len(kinds) != len(schema_of(world)[0]):
+        raise GroundingError(
+            f"{type(world).__name__}: {len(kinds)} column kinds for "
+            f"{len(schema_of(world)[0])} columns"
+        )
+    return kinds
 
 
 def top_binding(hfa: HFA, bind: Mapping[str, str] | None) -> dict[str, str]:

@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from hfa_marl.arraydict import ArrayDict
 from hfa_marl.errors import GroundingError
 from hfa_marl.library import Library, load_library
 from hfa_marl.model import HFA
@@ -95,14 +96,42 @@ class Group:
                 for _ in self.agents
             ]
         self._slot = {a: i for i, a in enumerate(self.agents)}
+        #: the env whose ArrayDict observations this group takes as arrays (rows:
+        #: possible_agents), and whether the group is all of them, in order (then its
+        #: action dicts carry their array back to that env)
+        self._source = world
+        n_rows = len(possible) if possible else len(self.agents)
+        self._all_rows = bool(len(self.indices) == n_rows and np.array_equal(
+            self.indices, np.arange(n_rows)))
+        self._whole_env = self._all_rows and self.agents == possible
+        self._last: ArrayDict | None = None  # the last action dict returned
+        self._last_actions: np.ndarray | None = None
+        self._names: np.ndarray | None = None
         self.reset(0)  # reproducible until the user reseeds with reset(seed)
 
     def __len__(self) -> int:
         return len(self.agents)
 
-    def reset(self, seed: int | None = None) -> None:
-        """Start every agent over; ``seed`` fixes each agent's random stream."""
-        keys = agent_keys(seed, len(self.agents))
+    def reset(self, seed: int | None = None, *,
+              seeds: Sequence[int] | None = None) -> None:
+        """Start every agent over; ``seed`` fixes each agent's random stream.
+
+        ``seeds`` (instead of ``seed``): the group's agents are ``len(seeds)`` equal
+        consecutive blocks (independent arenas or episodes batched together), and
+        block ``k`` gets ``agent_keys(seeds[k], block size)``: the keys a group of
+        one block alone would get from ``reset(seeds[k])``."""
+        if seeds is not None:
+            if seed is not None:
+                raise ValueError("reset takes seed or seeds, not both")
+            seeds = list(seeds)
+            per, rest = divmod(len(self.agents), max(len(seeds), 1))
+            if not seeds or rest:
+                raise ValueError(
+                    f"reset(seeds=...): {len(self.agents)} agents do not split into "
+                    f"{len(seeds)} equal blocks")
+            keys = np.concatenate([agent_keys(s, per) for s in seeds])
+        else:
+            keys = agent_keys(seed, len(self.agents))
         self.keys = keys
         if self.vectorized:
             self._vec.reset(keys)
@@ -114,16 +143,27 @@ class Group:
         """Actions of the group's agents from the batched core's observation array
         (one row per agent of the world); aligned with ``self.indices``."""
         obs = np.asarray(obs)
-        rows = obs if self._covers_all(obs) else obs[self.indices]
+        rows = obs if self._all_rows and len(obs) == len(self.indices) \
+            else obs[self.indices]
         return self._step(rows)
 
-    def _covers_all(self, obs: np.ndarray) -> bool:
-        return len(self.indices) == obs.shape[0] and bool(
-            np.array_equal(self.indices, np.arange(obs.shape[0]))
-        )
-
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
-        """PettingZoo dict in, dict out, for the group's agents that are present."""
+        """PettingZoo dict in, dict out, for the group's agents that are present.
+
+        An unmutated observation dict of this group's own env (an
+        :class:`~hfa_marl.arraydict.ArrayDict`) is read as the array it carries, with
+        no per-agent work; any other mapping is read value by value. When the group
+        is all of the env's agents, the returned dict carries its action array (in
+        agent order) back to the env's ``step``."""
+        arr = observations.array if (type(observations) is ArrayDict
+                                     and observations.source is self._source) \
+            else None
+        if arr is not None and len(arr) == len(self._source.possible_agents):
+            rows = arr if self._all_rows else arr[self.indices]
+            actions = self._step(rows)
+            if self._whole_env:
+                return self._action_dict(actions)
+            return dict(zip(self.agents, actions.tolist(), strict=True))
         present = [a for a in self.agents if a in observations]
         if not present:
             return {}
@@ -137,6 +177,29 @@ class Group:
             full[idx] = rows
             actions = self._step(full, idx)
         return dict(zip(present, actions.tolist(), strict=True))
+
+    def _action_dict(self, actions: np.ndarray) -> ArrayDict:
+        """``{agent: action}`` for all agents, carrying ``actions``. Made from the
+        last one this group returned when that one is untouched (its array still
+        ours): a C-level copy, then only the agents whose action changed (about a
+        fifth a tick) are set."""
+        last = self._last
+        if (last is not None and last.array is self._last_actions
+                and last.source is self._source and len(last) == len(actions)):
+            d = ArrayDict(last)
+            changed = np.flatnonzero(actions != self._last_actions)
+            if len(changed):
+                if self._names is None:  # the agent ids, for gathers in C
+                    self._names = np.array(self.agents, dtype=object)
+                dict.update(d, zip(self._names.take(changed).tolist(),
+                                   actions.take(changed).tolist(), strict=True))
+        else:
+            d = ArrayDict(zip(self.agents, actions.tolist(), strict=True))
+        actions.flags.writeable = False  # the dict's values are these, for good
+        d.array = actions
+        d.source = self._source
+        self._last, self._last_actions = d, actions
+        return d
 
     def _step(self, rows: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         if self.vectorized:

@@ -212,10 +212,11 @@ class HFA:
             raise ValidationError(f"HFA name {self.name!r} is not a valid name")
         if not self.states:
             raise ValidationError(f"{where}: has no states")
-        names = [s.name for s in self.states]
         for i, s in enumerate(self.states):
             if not isinstance(s, State):
                 raise ValidationError(f"{where}: states[{i}] is not a State: {s!r}")
+        names = [s.name for s in self.states]
+        for i, s in enumerate(self.states):
             if not is_valid_name(s.name):
                 raise ValidationError(
                     f"{where}: states[{i}] name {s.name!r} is invalid"
@@ -230,9 +231,6 @@ class HFA:
                 f"(name 'start', behavior 'idle'), "
                 f"got {start.name!r}/{start.behavior_name!r}"
             )
-        for i, s in enumerate(self.states[1:], 1):
-            if s.name == START or (s.behavior == IDLE and s.name == START):
-                raise ValidationError(f"{where}: states[{i}] reuses the name 'start'")
         dones = [i for i, s in enumerate(self.states) if s.behavior == DONE_BEHAVIOR]
         if len(dones) > 1:
             raise ValidationError(f"{where}: more than one done state: {dones}")

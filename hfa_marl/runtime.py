@@ -1,7 +1,9 @@
-"""The reference runtime: one agent, the tick semantics of DESIGN.md, written plainly.
+"""The reference runtime: one agent, the tick of docs/semantics.md, written plainly.
 
-It is the yardstick the vectorized runtime is tested against, and what the training
-session runs for library behaviors, so that what was demonstrated is what runs.
+It is the one implementation of the tick in the core: the vectorized runtime is its
+fast twin, tested to agree with it step by step, and a training session runs its
+:class:`Runner` on the session's HFA (the demonstrator's choice taking the place of the
+demonstrated level's transition), so that what was demonstrated is what runs.
 
 The paper's tick: perform one step of the current state's behavior, then apply the
 transition function. In MASON an agent reads its features after its own step; in a
@@ -25,7 +27,7 @@ in the very tick whose features caused it (no one-tick lag, no overshoot).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -37,8 +39,20 @@ from hfa_marl.grounding import (
     state_actions,
     top_binding,
 )
-from hfa_marl.model import DONE_BEHAVIOR, HFA, START, Constant, Function, Tree
+from hfa_marl.model import (
+    DONE_BEHAVIOR,
+    HFA,
+    START,
+    Constant,
+    Function,
+    Transition,
+    Tree,
+)
 from hfa_marl.rng import DRAWS_PER_TICK, uniform
+
+#: ``hook(node, row, child_done) -> next state index``: a replacement for a node's
+#: own transition function (see :meth:`Node.decide`).
+TransitionHook = Callable[["Node", Sequence[float], bool], int]
 
 
 class Node:
@@ -80,19 +94,38 @@ class Node:
         self.done = False
 
     def decide(
-        self, row: Sequence[float], key: int, tick: int, stochastic: bool
+        self,
+        row: Sequence[float],
+        key: int,
+        tick: int,
+        stochastic: bool,
+        transition: TransitionHook | None = None,
     ) -> None:
         """The transition half of a tick, children first: ``row`` is the world as the
-        last action left it."""
+        last action left it. ``transition(node, row, child_done) -> state index``
+        replaces this node's own transition function (its children keep theirs): a
+        training session passes the demonstrator's choice this way."""
         s = self.state
         child = self.children.get(s)
         if child is not None:
             child.decide(row, key, tick, stochastic)
         child_done = child.done if child is not None else False
-        nxt = self.next_state(row, child_done, key, tick, stochastic)
-        if nxt != s and nxt in self.children:
+        if transition is None:
+            nxt = self.next_state(row, child_done, key, tick, stochastic)
+        else:
+            nxt = transition(self, row, child_done)
+        self.enter(nxt)
+
+    def enter(self, nxt: int) -> None:
+        """Go to state ``nxt``; entering a different state whose behavior is an HFA
+        resets that child."""
+        if nxt != self.state and nxt in self.children:
             self.children[nxt].reset()
         self.state = nxt
+
+    def selected(self, row: Sequence[float]) -> tuple[float, ...]:
+        """This node's selected feature values in ``row``, in order."""
+        return tuple(float(row[c]) for c in self.cols)
 
     def perform(self) -> int:
         """The behavior half: the current state's action (a child HFA performs its
@@ -111,11 +144,14 @@ class Node:
         key: int,
         tick: int,
         stochastic: bool,
+        transition: Transition | None = None,
     ) -> int:
-        t = self.hfa.transitions[self.state]
+        """The state the transition function (by default the current state's own,
+        else ``transition``, one over the same features) goes to from ``row``."""
+        t = self.hfa.transitions[self.state] if transition is None else transition
         if isinstance(t, Constant):
             return self.hfa.state_index(t.to)
-        x = [float(row[c]) for c in self.cols]
+        x = self.selected(row)
         if isinstance(t, Tree):
             tree = t.tree
             leaf = tree.apply_one([*x, 1.0 if child_done else 0.0])
@@ -123,7 +159,7 @@ class Node:
                 u = uniform(key, tick * DRAWS_PER_TICK + self.depth)
                 cls = tree.draw(leaf, u)
             else:
-                cls = int(tree.leaf_plurality_[leaf])
+                cls = int(tree.tree_.plurality[leaf])
             return self.hfa.state_index(str(tree.classes_[cls]))
         if isinstance(t, Function):
             if t.vectorized:  # written for arrays over agents: give it one agent
@@ -193,11 +229,16 @@ class Runner:
         self.key = int(key) if key is not None else 0
         self.ticks = 0
 
-    def step(self, row: Sequence[float] | np.ndarray) -> int:
+    def step(
+        self,
+        row: Sequence[float] | np.ndarray,
+        transition: TransitionHook | None = None,
+    ) -> int:
         """One tick: finish the previous tick's transitions with ``row`` (the world
-        after the last action), then perform."""
+        after the last action), then perform. ``transition`` replaces the root's own
+        transition function for this tick (see :meth:`Node.decide`)."""
         if self.ticks:
-            self.root.decide(row, self.key, self.ticks, self.stochastic)
+            self.root.decide(row, self.key, self.ticks, self.stochastic, transition)
         action = self.root.perform()
         self.ticks += 1
         return action

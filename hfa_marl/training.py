@@ -2,91 +2,60 @@
 
 A :class:`TrainingSession` trains one new HFA. The trainer picks its states (atomic
 behaviors and library behaviors with bindings) and its selected features; each
-episode grounds the parameters to world targets. Every tick ``act`` performs the
-current state's behavior exactly as the runtime would (a library behavior ticks its
-own hierarchy), taking the demonstrator's choice as this HFA's transition and
-recording ``<S_i, f, S_j>`` and the default ``<S_j, f, S_j>`` on a change. ``f`` is
-what the learned transition function will be asked about at that point: the selected
-features of the world as the last action left it, and the done flag of the child.
+episode grounds the parameters to world targets. Every tick ``act`` runs the tick of
+the reference runtime (:class:`~hfa_marl.runtime.Runner`, the one implementation of
+the tick in the core) on the session's HFA: its children take their own learned
+transitions, and the transition of the demonstrated level is the demonstrator's
+choice. On a change it records ``<S_i, f, S_j>`` and the default ``<S_j, f, S_j>``,
+``f`` being what the learned transition function will be asked about at that point:
+the selected features of the world as the last action left it, and the done flag of
+the child.
 
-Every example is appended to a JSON-lines log as it is made, so a session killed at
-any point resumes from its log with nothing lost.
+The parts live apart: the examples and the settings that fit trees from them in
+:mod:`hfa_marl.examples`, the log in :mod:`hfa_marl.journal` (every record appended
+as it is made, so a session killed at any point resumes with nothing lost), and the
+search for the examples behind a corrected mistake in :mod:`hfa_marl.unlearning`.
 """
 
 from __future__ import annotations
 
-import json
-import os
+import dataclasses
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hfa_marl.errors import GroundingError, HFAError, ValidationError
-from hfa_marl.features import DONE, Feature, FeatureKind, is_valid_name
-from hfa_marl.grounding import (
-    check_bind,
-    child_binding,
-    feature_columns,
-    schema_of,
-    state_actions,
-)
+from hfa_marl.examples import Example, ExampleStore, TrainingSettings, fit_tree
+from hfa_marl.features import Feature
+from hfa_marl.grounding import check_bind, column_kinds, schema_of
+from hfa_marl.journal import LOG_VERSION, Journal
 from hfa_marl.model import (
     DONE_BEHAVIOR,
     HFA,
-    IDLE,
     START,
     Constant,
     State,
     Transition,
     Tree,
 )
-from hfa_marl.rng import DRAWS_PER_TICK, agent_keys, uniform
-from hfa_marl.runtime import Node
-from hfa_marl.tree import DecisionTree
+from hfa_marl.others import Others, OthersSpec
+from hfa_marl.rng import agent_keys
+from hfa_marl.runtime import Node, Runner
+from hfa_marl.spec import SessionSpec, staying
+from hfa_marl.unlearning import Correction, culprits, with_partners
 
 if TYPE_CHECKING:
     from hfa_marl.feedback import TrainingReport
+    from hfa_marl.tree import DecisionTree
 
-LOG_VERSION = 1
+__all__ = ["Choice", "Correction", "Example", "TrainingSession"]
 
+#: What a demonstrator answers each tick: a state name, None (keep the current
+#: state), or ``choice(done) -> name | None``, called once the current child has
+#: taken its transition (so it sees the done flag the child has just raised).
 Choice = str | None | Callable[[bool], str | None]
-
-
-@dataclass(frozen=True)
-class Example:
-    """One recorded transition ``<state, (features, done), next>`` with provenance."""
-
-    id: int
-    state: str
-    features: tuple[float, ...]
-    done: bool
-    next: str
-    episode: int
-    tick: int
-    default: bool = False  # the "keep doing S_j" example recorded after a change
-    correction: bool = False  # made while the learned HFA ran autonomously
-
-    def row(self) -> list[float]:
-        return [*self.features, 1.0 if self.done else 0.0]
-
-
-@dataclass(frozen=True)
-class Correction:
-    """One correction: in ``state`` with ``features`` the HFA chose ``wrong``; the
-    trainer said ``right``. ``kind`` is "noise" (bad examples were found nearby and
-    removed) or "undersampling" (none nearby: the correction was just added)."""
-
-    state: str
-    features: tuple[float, ...]
-    done: bool
-    wrong: str
-    right: str
-    kind: str
-    removed: tuple[Example, ...]
-    added: tuple[Example, ...]
 
 
 class TrainingSession:
@@ -97,6 +66,12 @@ class TrainingSession:
     (to choose the state's name). ``done`` is always available. ``features``: the
     HFA's selected features, names (their kind is read from the world at ``start``)
     or ``(name, kind)`` pairs, parameterized ones included (``distance-to(A)``).
+
+    ``settings`` (keywords, see :class:`~hfa_marl.examples.TrainingSettings`):
+    ``seed``, ``min_leaf``, ``confidence``, ``prune``, ``unlearn``, ``radius``. With
+    ``log`` every record is appended to that file as it is made; a session built on
+    a log that already holds records carries on from it (settings not given are the
+    log's), and :meth:`resume` rebuilds one from the log alone.
     """
 
     def __init__(
@@ -108,96 +83,89 @@ class TrainingSession:
         library: Mapping[str, HFA] | None = None,
         *,
         log: str | Path | None = None,
-        seed: int | None = 0,
-        min_leaf: int = 1,
-        confidence: float = 0.25,
-        prune: bool = True,
         description: str = "",
+        **settings: Any,
     ):
-        if not is_valid_name(name):
-            raise ValidationError(f"session name {name!r} is not a valid behavior name")
-        self.name = name
-        self.parameters = tuple(parameters)
-        self.description = description
+        #: what is trained: states, features, parameters (written to the log)
+        self.spec = SessionSpec.of(name, states, features, parameters, description)
         self.library = library
-        self.min_leaf, self.confidence, self.prune = min_leaf, confidence, prune
-        self.seed = seed
-        self._state_specs = [_spec(s) for s in states]
-        self.states = self._build_states()
-        self._feature_specs = [_feature_spec(f) for f in features]
-        self.features: tuple[Feature, ...] | None = self._known_features()
-        self._examples: list[Example] = []
-        self._removed: set[int] = set()
-        self._next_id = 0
+        self.states = self.spec.states_in(library)
+        self.features: tuple[Feature, ...] | None = self.spec.known_features()
+        unknown = sorted(set(settings) - {f.name for f in
+                                          dataclasses.fields(TrainingSettings)})
+        if unknown:
+            raise ValidationError(
+                f"session {name!r}: unknown setting {unknown[0]!r}; settings: "
+                f"{[f.name for f in dataclasses.fields(TrainingSettings)]}"
+            )
+        self.settings = TrainingSettings(**settings)
+        self._store = ExampleStore()
+        self.corrections: list[Correction] = []
         self.episode = -1
+        #: ticks run in the current episode
         self.tick = 0
         self._episode_open = False
+        self._runner: Runner | None = None
+        self._pending: str | None = None
         #: the learned HFA that runs while autonomous (None: demonstrating)
         self.learned: HFA | None = None
+        self._learned_t: list[Transition] = []
         #: the learned decision of this tick while autonomous (what a correction fixes)
         self.upcoming: str | None = None
-        self.corrections: list[Correction] = []
-        self._undo: list[list[int]] = []
-        self._log_path = Path(log) if log is not None else None
-        if (
-            self._log_path is not None
-            and self._log_path.exists()
-            and self._log_path.stat().st_size > 0
-        ):
-            self._replay_log()
-        elif self._log_path is not None:
-            self._append({"type": "session", **self._header()})
+        self._latest: HFA | None = None  # what train() or autonomous() made last
+        self._others_spec: OthersSpec | None = None
+        self._others: Others | None = None
+        self._journal = Journal(log) if log is not None else None
+        if self._journal is not None and self._journal.has_records():
+            self._replay(settings)
+        elif self._journal is not None:
+            self._journal.append({"type": "session", **self._header()})
 
-    # -- definition -------------------------------------------------------------------
+    # -- settings -----------------------------------------------------------------
 
-    def _build_states(self) -> tuple[State, ...]:
-        out = [State(START, IDLE)]
-        names: set[str] = {START}
-        raw = []
-        for spec in self._state_specs:
-            behavior = spec["behavior"]
-            lib = self.library
-            if lib is not None and behavior in lib:
-                b: str | HFA = lib[behavior]
-            elif behavior == DONE_BEHAVIOR:
-                continue
-            elif spec.get("bindings"):
-                raise ValidationError(
-                    f"session {self.name!r}: state {behavior!r} has bindings but is "
-                    "not a library behavior"
-                    + ("" if lib is None else f"; library: {sorted(lib)}")
-                )
-            else:
-                b = behavior
-            raw.append((spec, b))
-        counts: dict[str, int] = {}
-        for spec, _ in raw:
-            counts[spec["behavior"]] = counts.get(spec["behavior"], 0) + 1
-        for spec, b in raw:
-            sname = spec.get("name")
-            if sname is None:
-                sname = spec["behavior"]
-                if counts[sname] > 1:  # go-to twice: go-to-A, go-to-B
-                    sname = "-".join([sname, *spec.get("bindings", {}).values()])
-            if sname in names:
-                raise ValidationError(
-                    f"session {self.name!r}: two states named {sname!r}; give them "
-                    "names with State(name, behavior, bindings)"
-                )
-            names.add(sname)
-            out.append(State(sname, b, spec.get("bindings", {})))
-        out.append(State(DONE_BEHAVIOR, DONE_BEHAVIOR))
-        # check bindings and recursion now, with a throwaway HFA
-        stay = [
-            Constant(START)
-            if s.behavior == DONE_BEHAVIOR
-            else Constant(out[1].name if s.name == START and len(out) > 2 else s.name)
-            for s in out
-        ]
-        if len(out) == 2:  # only start and done: nothing to demonstrate
-            raise ValidationError(f"session {self.name!r}: no states to demonstrate")
-        HFA(self.name, tuple(out), (), tuple(stay), self.parameters)
-        return tuple(out)
+    def _set(self, **changes: Any) -> None:
+        """Change settings; logged, so :meth:`resume` restores them."""
+        new = dataclasses.replace(self.settings, **changes)
+        if new != self.settings:
+            self.settings = new
+            self._log({"type": "settings", "settings": new.to_json()})
+
+    seed = property(lambda self: self.settings.seed)
+    min_leaf = property(lambda self: self.settings.min_leaf)
+    confidence = property(lambda self: self.settings.confidence)
+    prune = property(lambda self: self.settings.prune)
+
+    @property
+    def unlearn(self) -> bool:
+        """Whether a correction removes the examples behind the mistake."""
+        return self.settings.unlearn
+
+    @unlearn.setter
+    def unlearn(self, value: bool) -> None:
+        self._set(unlearn=value)
+
+    @property
+    def radius(self) -> float:
+        """How near an example must be to a correction to count as its culprit."""
+        return self.settings.radius
+
+    @radius.setter
+    def radius(self, value: float) -> None:
+        self._set(radius=value)
+
+    # -- definition ---------------------------------------------------------------
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        return self.spec.parameters
+
+    @property
+    def description(self) -> str:
+        return self.spec.description
 
     def use_library(self, library: Mapping[str, HFA]) -> None:
         """Resolve the library states against ``library`` (for example after a child
@@ -205,40 +173,41 @@ class TrainingSession:
         if self._episode_open:
             raise HFAError(f"session {self.name!r}: end the episode first")
         self.library = library
-        self.states = self._build_states()
-
-    def _known_features(self) -> tuple[Feature, ...] | None:
-        if all(k is not None for _, k in self._feature_specs):
-            return tuple(Feature(n, k) for n, k in self._feature_specs)
-        return None
+        self.states = self.spec.states_in(library)
 
     @property
     def state_names(self) -> tuple[str, ...]:
         return tuple(s.name for s in self.states)
 
     def _header(self) -> dict:
-        return {
-            "version": LOG_VERSION,
-            "name": self.name,
-            "states": self._state_specs,
-            "features": [list(f) for f in self._feature_specs],
-            "parameters": list(self.parameters),
-            "description": self.description,
-            "settings": {"seed": self.seed, "min_leaf": self.min_leaf,
-                         "confidence": self.confidence, "prune": self.prune},
-        }
+        return {"version": LOG_VERSION, **self.spec.header(),
+                "settings": self.settings.to_json()}
 
-    # -- episodes ---------------------------------------------------------------------
+    # -- episodes -----------------------------------------------------------------
 
     def start(
-        self, env: object, agent: str | int = 0, bind: Mapping[str, str] | None = None
+        self,
+        env: object,
+        agent: str | int = 0,
+        bind: Mapping[str, str] | None = None,
+        *,
+        others: Any = ...,
     ) -> None:
         """Begin an episode on ``agent`` of ``env``; ``bind`` grounds the parameters
-        for this episode only."""
+        for this episode only.
+
+        ``others`` says what every other agent of ``env`` does (see
+        :mod:`hfa_marl.others`): None (the caller moves them; :meth:`act` takes and
+        returns the demonstrated agent's row and action), ``"mirror"``,
+        ``"learned"``, or a behavior (an HFA or a library name, or ``(behavior,
+        bindings)``); with any of these, :meth:`act` takes the env's whole
+        observation and returns every agent's action, in the same form. Left out, it
+        is the previous episode's (the log keeps it, so a resumed session goes on in
+        the same mode)."""
         if self._episode_open:
             self.end_episode()
-        self.columns, self.actions = schema_of(env)
-        world = getattr(env, "unwrapped", env)
+        spec = self._others_spec if others is ... else OthersSpec.parse(others)
+        columns, actions = schema_of(env)
         bind = check_bind(bind, f"session {self.name!r}")
         missing = [p for p in self.parameters if p not in bind]
         if missing:
@@ -252,136 +221,169 @@ class TrainingSession:
                 f"session {self.name!r}: bind names {extra}, which are not its "
                 f"parameters {list(self.parameters)}"
             )
-        self.binding = bind
-        self._width = len(self.columns)
         if self.features is None:
-            kinds = dict(
-                zip(self.columns, getattr(world, "column_kinds", ()), strict=False)
-            )
-            feats = []
-            for n, k in self._feature_specs:
-                if k is None:
-                    col = Feature(n, "continuous").ground(bind)
-                    if col not in kinds:
-                        raise GroundingError(
-                            f"session {self.name!r}: feature {n!r} grounds to {col!r}, "
-                            "which the world does not have; "
-                            f"columns: {list(self.columns)}"
-                        )
-                    k = kinds[col]
-                feats.append(Feature(n, k))
-            self.features = tuple(feats)
-        self._cols = feature_columns(
-            _FeatureHolder(self.name, self.features), bind, self.columns
-        )
-        self._children: dict[int, Node] = {
-            i: Node(
-                s.behavior,
-                child_binding(bind, s.bindings),
-                self.columns,
-                self.actions,
-                depth=1,
-            )
-            for i, s in enumerate(self.states)
-            if isinstance(s.behavior, HFA)
-        }
-        self._action_of = state_actions(
-            _StatesHolder(self.name, self.states), self.actions
-        )
+            self.features = self.spec.ground_kinds(columns, column_kinds(env), bind)
+        hfa = staying(self.name, self.states, self.features, self.parameters)
+        runner = Runner(hfa, (columns, actions), bind=bind, stochastic=True)
+        episode, seed = self.episode + 1, self.settings.seed
+        others = None
+        if spec is not None:  # built before anything changes: a bad agent fails here
+            ids = _agent_ids(env)
+            if agent in ids and not isinstance(agent, bool):
+                index = ids.index(agent)
+            elif isinstance(agent, int) and 0 <= agent < len(ids):
+                index = agent
+            else:
+                raise GroundingError(
+                    f"session {self.name!r}: agent {agent!r} is not an agent of this "
+                    f"env (it has {len(ids)}: {ids[:3]}...)")
+            rows = np.delete(np.arange(len(ids)), index)
+            keys = agent_keys(None if seed is None else [seed, episode, 1],
+                              len(ids))[rows]
+            others = Others(spec, hfa, env, bind, rows, keys, self.library,
+                            self._latest)
+            self._ids, self._index = ids, index
+        key = agent_keys(None if seed is None else [seed, episode], 1)[0]
+        runner.reset(int(key))
+        self._runner, self._others_spec, self._others = runner, spec, others
+        self.binding = bind
+        self.columns, self.actions = columns, actions
         self.agent = agent
-        self.episode += 1
+        self.episode = episode
         self._episode_open = True
-        self.state = 0
-        self.done = False
         self.tick = 0
-        self._key = int(
-            agent_keys(None if self.seed is None else [self.seed, self.episode], 1)[0]
-        )
-        self._append(
-            {
-                "type": "episode",
-                "episode": self.episode,
-                "bind": bind,
-                "features": [f.to_json() for f in self.features],
-            }
-        )
+        self._pending = None
+        self.upcoming = None
+        self._log({"type": "episode", "episode": self.episode, "bind": bind,
+                   "features": [f.to_json() for f in self.features],
+                   "others": None if spec is None else spec.to_json()})
+
+    def _open(self) -> Runner:
+        if not self._episode_open or self._runner is None:
+            raise HFAError(f"session {self.name!r}: call start(env, agent) first")
+        return self._runner
+
+    @property
+    def _root(self) -> Node:
+        return self._open().root
 
     @property
     def current(self) -> str:
         """The state the demonstrated HFA is in."""
-        return self.states[self.state].name
+        if self._runner is None:
+            return START
+        return self.states[self._runner.root.state].name
+
+    @property
+    def done(self) -> bool:
+        """The demonstrated HFA's own done flag (raised by performing ``done``)."""
+        return bool(self._runner.root.done) if self._runner is not None else False
 
     @property
     def child_done(self) -> bool:
-        child = self._children.get(self.state)
+        """The done flag of the current state's child HFA (False if atomic)."""
+        if self._runner is None:
+            return False
+        root = self._runner.root
+        child = root.children.get(root.state)
         return bool(child.done) if child is not None else False
+
+    def path(self) -> list[str]:
+        """The active states from the session's HFA down to the atomic level."""
+        if self._runner is None:
+            return [START]
+        return self._runner.root.path()
 
     def selected(self, row: Sequence[float] | np.ndarray) -> tuple[float, ...]:
         """The selected feature values of an observation row, in order."""
-        return tuple(float(row[c]) for c in self._cols)
+        return self._root.selected(row)
 
-    def act(self, obs_row: Sequence[float] | np.ndarray, choice: Choice = None) -> int:
+    def act(self, obs: Any, choice: Choice = None) -> Any:
         """One tick, as the runtime runs it: first the transition (the current child
         HFA takes its own; this HFA's is the demonstrator's ``choice``), then the
         behavior of the state it is in. Returns the action index for the agent.
 
         ``choice`` is a state name, None (keep the current state), or a callable
-        ``choice(done) -> name | None`` that sees the done flag the current child has
-        just raised. ``obs_row`` is the agent's observation (all world columns): the
-        world as the last action left it, which is what the transition functions
-        read. Start costs the first tick, so a choice is taken from the second on.
+        ``choice(done) -> name | None`` (see :data:`Choice`). ``obs`` is the
+        agent's observation row (all world columns): the world as the last action
+        left it, which is what the transition functions read. Start costs the first
+        tick; a name pressed then is kept and taken at the first transition.
+
+        With ``others`` (see :meth:`start`), ``obs`` is the env's whole observation
+        (a PettingZoo dict or the batched core's array) and the result every agent's
+        action in the same form: ``env.step(session.act(obs, choice))``.
         """
-        if not self._episode_open:
-            raise HFAError(f"session {self.name!r}: call start(env, agent) first")
-        if len(obs_row) != self._width:
+        if self._others is None:
+            return self._act_one(obs, choice)
+        arr = (np.stack([obs[a] for a in self._ids]) if isinstance(obs, Mapping)
+               else np.asarray(obs))
+        mine = self._act_one(arr[self._index], choice)
+        out = np.empty(len(self._ids), dtype=np.int64)
+        out[self._others.rows] = self._others.act(arr, self._open().root.state)
+        out[self._index] = mine
+        if isinstance(obs, Mapping):
+            return dict(zip(self._ids, out.tolist(), strict=True))
+        return out
+
+    @property
+    def others(self) -> str | None:
+        """What the other agents do this episode ("mirror", "learned", a behavior's
+        name), or None."""
+        return None if self._others_spec is None else self._others_spec.label
+
+    def _act_one(self, obs_row: Sequence[float] | np.ndarray, choice: Choice) -> int:
+        runner = self._open()
+        if len(obs_row) != len(self.columns):
             raise ValueError(
-                f"session {self.name!r}: an observation row has {self._width} values "
-                f"(the world's columns), got {len(obs_row)}"
+                f"session {self.name!r}: an observation row has {len(self.columns)} "
+                f"values (the world's columns), got {len(obs_row)}"
             )
         if isinstance(choice, str):
             self._state_of(choice)  # a bad key fails before anything moves
-        if self.tick > 0:
-            s = self.state
-            child = self._children.get(s)
-            if child is not None:
-                child.decide(obs_row, self._key, self.tick, True)
-            done = bool(child.done) if child is not None else False
-            f = self.selected(obs_row)
-            self.upcoming = None
-            if self.learned is not None and self.states[s].behavior != DONE_BEHAVIOR:
-                self.upcoming = self._learned_next(s, f, done)
-            if callable(choice):
-                choice = choice(done)
-            if self.states[s].behavior == DONE_BEHAVIOR:
-                nxt = 0  # done always goes to start, whatever was pressed
-            elif self.upcoming is not None:  # autonomous: a press is a correction
-                if choice is not None and choice != self.upcoming:
-                    nxt = self._state_of(choice)
-                    self.correct(s, f, done, self.upcoming, choice)
-                else:
-                    nxt = self._state_of(self.upcoming) if self.upcoming != START else s
-            elif choice is None:
-                nxt = s
-            else:
-                nxt = self._state_of(choice)
-            if nxt != s:
-                if self.upcoming is None:
-                    self._record(s, f, done, nxt, default=False)
-                    if self.states[nxt].behavior != DONE_BEHAVIOR and nxt != 0:
-                        self._record(nxt, f, False, nxt, default=True)
-                if nxt in self._children:
-                    self._children[nxt].reset()
-            self.state = nxt
-        self.tick += 1
-        return self._perform()
+        if runner.ticks == 0:
+            if isinstance(choice, str):
+                self._pending = choice
+            action = runner.step(obs_row)
+        else:
+            action = runner.step(obs_row, self._hook(choice))
+        self.tick = runner.ticks
+        return action
 
-    def _perform(self) -> int:
-        child = self._children.get(self.state)
-        if child is not None:
-            return child.perform()
-        if self.states[self.state].behavior == DONE_BEHAVIOR:
-            self.done = True
-        return self._action_of[self.state]
+    def _hook(self, choice: Choice) -> Callable[[Node, Sequence[float], bool], int]:
+        """This tick's transition of the demonstrated level (see :meth:`act`)."""
+
+        def transition(node: Node, row: Sequence[float], done: bool) -> int:
+            s = node.state
+            at_done = self.states[s].behavior == DONE_BEHAVIOR
+            f = node.selected(row)
+            self.upcoming = None
+            if self.learned is not None and not at_done:
+                runner = self._open()
+                k = node.next_state(row, done, runner.key, runner.ticks, True,
+                                    self._learned_t[s])
+                self.upcoming = self.states[k].name
+            pressed = choice(done) if callable(choice) else choice
+            if pressed is None:
+                pressed = self._pending
+            self._pending = None
+            if at_done:
+                return 0  # done always goes to start, whatever was pressed
+            if self.upcoming is not None:  # autonomous: a press is a correction
+                if pressed is not None and pressed != self.upcoming:
+                    nxt = self._state_of(pressed)
+                    self.correct(s, f, done, self.upcoming, pressed)
+                    return nxt
+                return self._state_of(self.upcoming) if self.upcoming != START else s
+            if pressed is None:
+                return s
+            nxt = self._state_of(pressed)
+            if nxt != s:
+                self._record(s, f, done, nxt, default=False)
+                if self.states[nxt].behavior != DONE_BEHAVIOR:
+                    self._record(nxt, f, False, nxt, default=True)
+            return nxt
+
+        return transition
 
     def _state_of(self, choice: str) -> int:
         names = self.state_names
@@ -400,24 +402,15 @@ class TrainingSession:
         nxt: int,
         default: bool,
         correction: bool = False,
-    ) -> Example:
+    ) -> Example | None:
+        """Keep and log one example; None for the done state (its transition is
+        fixed by the model: nothing to learn)."""
         if self.states[s].behavior == DONE_BEHAVIOR:
-            # done -> start is fixed by the model; nothing to learn
-            return None  # type: ignore[return-value]
-        ex = Example(
-            self._next_id,
-            self.states[s].name,
-            f,
-            done,
-            self.states[nxt].name,
-            self.episode,
-            self.tick,
-            default,
-            correction,
-        )
-        self._next_id += 1
-        self._examples.append(ex)
-        self._append({"type": "example", **_example_json(ex)})
+            return None
+        ex = self._store.new(self.states[s].name, f, done, self.states[nxt].name,
+                             self.episode, self.tick, default=default,
+                             correction=correction)
+        self._log({"type": "example", **ex.to_json()})
         return ex
 
     def record(
@@ -449,55 +442,88 @@ class TrainingSession:
         if tick is not None:
             self.tick = tick
         try:
-            return self._record(
-                names.index(state),
-                tuple(float(v) for v in features),
-                done,
-                names.index(next_state),
-                default,
-            )
+            return self._record(names.index(state), tuple(float(v) for v in features),
+                                done, names.index(next_state), default)
         finally:
             self.tick = saved
 
     def end_episode(self) -> None:
         if self._episode_open:
-            self._append({"type": "end", "episode": self.episode, "ticks": self.tick})
+            self._log({"type": "end", "episode": self.episode, "ticks": self.tick})
         self._episode_open = False
 
-    # -- examples ---------------------------------------------------------------------
+    # -- examples -----------------------------------------------------------------
 
     @property
     def examples(self) -> list[Example]:
         """The examples in force, in the order they were made."""
-        return [e for e in self._examples if e.id not in self._removed]
+        return self._store.in_force
 
-    # -- autonomy, correction and unlearning ------------------------------------------
+    @property
+    def removed(self) -> list[Example]:
+        return self._store.removed
+
+    def remove(self, ids: Iterable[int]) -> None:
+        """Remove examples by id (undoable)."""
+        try:
+            ids = self._store.check_ids(ids)
+        except ValidationError as err:
+            raise ValidationError(f"session {self.name!r}: {err}") from None
+        self._remove(ids)
+
+    def _remove(self, ids: list[int]) -> None:
+        self._store.remove(ids)
+        self._log({"type": "remove", "ids": ids})
+
+    def undo(self) -> list[int]:
+        """Put back the examples of the last removal; returns their ids."""
+        ids = self._store.undo()
+        if ids:
+            self._log({"type": "restore", "ids": ids})
+            if self.learned is not None:
+                self._run(self.train())
+        return ids
+
+    def report(self) -> TrainingReport:
+        """What a trainer needs to see: examples per state, how well each state's
+        tree fits them, what was never demonstrated, features that never varied,
+        and leaves decided by one or two examples."""
+        from hfa_marl.feedback import build_report
+
+        return build_report(self)
+
+    # -- autonomy, correction and unlearning ----------------------------------------
 
     def autonomous(self, hfa: HFA | None = None) -> HFA:
         """Train (or take ``hfa``) and let it run: from now on ``act`` follows the
         learned transitions, and a choice that differs from the learned decision is a
-        correction (see :meth:`correct`). ``demonstrate()`` switches back."""
-        self.learned = hfa if hfa is not None else self.train()
+        correction (see :meth:`correct`). :meth:`demonstrate` switches back."""
+        self._run(hfa if hfa is not None else self.train())
+        assert self.learned is not None
         return self.learned
 
+    def _run(self, hfa: HFA) -> None:
+        """Let ``hfa`` (learned on this session's states) take the transitions of
+        the demonstrated level; a state it dropped was never left: it stays."""
+        names = hfa.state_names
+        unknown = [n for n in names if n not in self.state_names]
+        if unknown:
+            raise ValidationError(
+                f"session {self.name!r}: {hfa.name!r} has states {unknown} that the "
+                f"session does not; its states: {list(self.state_names)}"
+            )
+        self.learned = hfa
+        self._trained(hfa)
+        self._learned_t = [
+            hfa.transitions[names.index(s.name)] if s.name in names
+            else Constant(s.name)
+            for s in self.states
+        ]
+
     def demonstrate(self) -> None:
+        """Back to demonstrating: choices are the transitions again."""
         self.learned = None
         self.upcoming = None
-
-    def _learned_next(self, s: int, f: tuple[float, ...], done: bool) -> str:
-        hfa = self.learned
-        assert hfa is not None
-        name = self.states[s].name
-        if name not in hfa.state_names:
-            return name  # a state the learned HFA dropped: it never left it
-        t = hfa.transitions[hfa.state_index(name)]
-        if isinstance(t, Constant):
-            return t.to
-        if isinstance(t, Tree):
-            leaf = t.tree.apply_one([*f, 1.0 if done else 0.0])
-            u = uniform(self._key, self.tick * DRAWS_PER_TICK)
-            return str(t.tree.classes_[t.tree.draw(leaf, u)])
-        raise HFAError(f"session {self.name!r}: cannot run transition {t!r}")
 
     def correct(
         self,
@@ -513,172 +539,50 @@ class TrainingSession:
         the HFA chose ``wrong``, the trainer says ``right``.
 
         The correction is recorded as an example of that state (and the default of
-        ``right``). With unlearning (``self.unlearn``, on by default) the examples that
-        produced the wrong decision are looked for: those of the same state, in the
-        same leaf of its tree, labelled ``wrong``, within ``self.radius`` of the
-        corrected features (per feature, as a share of the spread of that state's
-        examples; categorical features and done must match). If there are some, the
-        mistake was noise and they are removed, with the examples recorded at the
-        same key press (a press makes a pair); if there are none, the tree
-        generalized from too few examples and the correction alone is added. Removal
-        is listed in the result and undone by :meth:`undo`.
+        ``right``). With unlearning (the ``unlearn`` setting, on by default; see
+        :mod:`hfa_marl.unlearning`) the examples that produced the wrong decision are
+        removed first, with the examples recorded at the same key presses. Removal is
+        listed in the result and undone by :meth:`undo`. While autonomous, the HFA is
+        retrained at once.
         """
         s = state if isinstance(state, int) else self.state_names.index(state)
         f = tuple(float(v) for v in features)
         nxt = self._state_of(right)
+        sname = self.states[s].name
         removed: list[Example] = []
-        do_unlearn = self.unlearn if unlearn is None else unlearn
-        if do_unlearn:
+        if (self.settings.unlearn if unlearn is None else unlearn) and \
+                self.features is not None:
+            examples = self.examples
+            mine = [e for e in examples if e.state == sname]
             # looked for before the correction is added: in the tree that decided
-            culprits = self.culprits(self.states[s].name, f, done, wrong)
-            removed = self._with_partners(culprits)
+            found = culprits(mine, [*f, 1.0 if done else 0.0], wrong, self.features,
+                             self.settings)
+            removed = with_partners(found, examples)
         added = [self._record(s, f, done, nxt, default=False, correction=True)]
         if self.states[nxt].behavior != DONE_BEHAVIOR:
             added.append(
-                self._record(nxt, f, False, nxt, default=True, correction=True)
-            )
-        added = [a for a in added if a is not None]
+                self._record(nxt, f, False, nxt, default=True, correction=True))
         if removed:
             self._remove([e.id for e in removed])
-        kind = "noise" if removed else "undersampling"
-        c = Correction(
-            self.states[s].name,
-            f,
-            done,
-            wrong,
-            right,
-            kind,
-            tuple(removed),
-            tuple(added),
-        )
+        c = Correction(sname, f, done, wrong, right,
+                       "noise" if removed else "undersampling", tuple(removed),
+                       tuple(a for a in added if a is not None))
         self.corrections.append(c)
-        self._append({
-            "type": "correction", "state": c.state, "features": list(c.features),
-            "done": c.done, "wrong": c.wrong, "right": c.right, "kind": c.kind,
-            "removed": [e.id for e in c.removed], "added": [e.id for e in c.added],
-        })
+        self._log({"type": "correction", **c.to_json()})
         if self.learned is not None:
-            self.learned = self.train()
+            self._run(self.train())
         return c
 
-    #: neighbourhood of a correction, as a share of each feature's spread
-    radius: float = 0.15
-    #: whether corrections unlearn (remove the examples behind the mistake)
-    unlearn: bool = True
+    # -- training -----------------------------------------------------------------
 
-    def culprits(
-        self, state: str, f: Sequence[float], done: bool, wrong: str
-    ) -> list[Example]:
-        """The examples behind a wrong decision (see :meth:`correct`): in the same
-        leaf as the corrected features, labelled ``wrong``, and near them on every
-        feature the tree tested on the way to that leaf (features the decision did
-        not look at cannot have caused it)."""
-        exs = [e for e in self.examples if e.state == state]
-        bad = [e for e in exs if e.next == wrong and not e.correction]
-        if not bad or self.features is None:
-            return []
-        row = [*f, 1.0 if done else 0.0]
-        kinds = [k.kind.value for k in self.features] + ["categorical"]
-        tree = self._state_tree(state, exs)
-        if tree is not None:
-            leaf, used = _leaf_and_path(tree, row)
-            bad = [e for e in bad if tree.apply_one(e.row()) == leaf]
-        else:  # one class only: the decision looked at nothing, so at everything
-            used = set(range(len(row)))
-        x = np.array([e.row() for e in exs], dtype=np.float64)
-        spread = np.ptp(x, axis=0)
-        r = self.radius
-        out = []
-        for e in bad:
-            er = e.row()
-            near = True
-            for j in sorted(used):  # features the decision did not test can't be it
-                a, b = er[j], row[j]
-                if kinds[j] == "categorical":
-                    near = a == b
-                elif kinds[j] == "toroidal":
-                    near = abs((a - b + np.pi) % (2 * np.pi) - np.pi) <= r * np.pi
-                else:
-                    near = abs(a - b) <= r * max(spread[j], 1e-9)
-                if not near:
-                    break
-            if near:
-                out.append(e)
-        return out
-
-    def _state_tree(self, state: str, exs: list[Example]) -> DecisionTree | None:
-        if len({e.next for e in exs}) < 2:
-            return None
-        return self._fit([e.row() for e in exs], [e.next for e in exs])
-
-    def _with_partners(self, examples: list[Example]) -> list[Example]:
-        """A key press records a pair (the transition and its default). A bad press
-        takes its default with it ("keep doing the wrong thing" is as wrong); a bad
-        default does not take the press that entered its state, which belongs to
-        another state's decision, one nobody corrected."""
-        if not examples:
-            return []
-        presses = {(e.episode, e.tick, e.next) for e in examples if not e.default}
-        out = {e.id: e for e in examples}
-        for e in self.examples:
-            if e.default and not e.correction and \
-                    (e.episode, e.tick, e.state) in presses:
-                out[e.id] = e
-        return sorted(out.values(), key=lambda e: e.id)
-
-    def _remove(self, ids: list[int]) -> None:
-        self._removed.update(ids)
-        self._undo.append(ids)
-        self._append({"type": "remove", "ids": ids})
-
-    def remove(self, ids: Iterable[int]) -> None:
-        """Remove examples by id (undoable)."""
-        ids = [int(i) for i in ids]
-        known = {e.id for e in self._examples}
-        unknown = [i for i in ids if i not in known]
-        if unknown:
-            raise ValidationError(
-                f"session {self.name!r}: no examples with ids {unknown}"
+    def fit_tree(self, examples: Sequence[Example]) -> DecisionTree:
+        """The tree this session's settings grow on ``examples`` of one state."""
+        if self.features is None:
+            raise HFAError(
+                f"session {self.name!r}: feature kinds are unknown until start() "
+                "has seen the world, or give features as (name, kind) pairs"
             )
-        self._remove(ids)
-
-    def undo(self) -> list[int]:
-        """Put back the examples of the last removal; returns their ids."""
-        if not self._undo:
-            return []
-        ids = self._undo.pop()
-        self._removed.difference_update(ids)
-        self._append({"type": "restore", "ids": ids})
-        if self.learned is not None:
-            self.learned = self.train()
-        return ids
-
-    @property
-    def removed(self) -> list[Example]:
-        return [e for e in self._examples if e.id in self._removed]
-
-    def report(self) -> TrainingReport:
-        """What a trainer needs to see: examples per state, how well each state's
-        tree fits them, what was never demonstrated, features that never varied,
-        and leaves decided by one or two examples."""
-        from hfa_marl.feedback import build_report
-
-        return build_report(self)
-
-    # -- training ---------------------------------------------------------------------
-
-    def _fit(
-        self, rows: Sequence[Sequence[float]], labels: Sequence[str]
-    ) -> DecisionTree:
-        assert self.features is not None
-        kinds = [f.kind.value for f in self.features] + [FeatureKind.CATEGORICAL.value]
-        return DecisionTree(
-            kinds=kinds,
-            stochastic=True,
-            min_leaf=self.min_leaf,
-            confidence=self.confidence,
-            prune=self.prune,
-        ).fit(np.array(rows, dtype=np.float64), np.array(labels, dtype=str))
+        return fit_tree(examples, self.features, self.settings)
 
     def train(self) -> HFA:
         """One tree per state from its examples; states never reached are dropped; the
@@ -719,8 +623,8 @@ class TrainingSession:
             if len(set(labels)) == 1:
                 transitions.append(Constant(labels[0]))
                 continue
-            transitions.append(Tree(self._fit([e.row() for e in exs], labels)))
-        return HFA(
+            transitions.append(Tree(self.fit_tree(exs)))
+        hfa = HFA(
             name=self.name,
             states=tuple(kept),
             features=self.features,
@@ -728,77 +632,71 @@ class TrainingSession:
             parameters=self.parameters,
             description=self.description,
         )
+        self._trained(hfa)
+        return hfa
 
-    # -- the log ----------------------------------------------------------------------
+    def _trained(self, hfa: HFA) -> None:
+        """The latest HFA: the others of a "learned" episode run it at once."""
+        self._latest = hfa
+        if self._others is not None:
+            self._others.retrained(hfa)
+
+    # -- the log ------------------------------------------------------------------
 
     @property
     def log_path(self) -> Path | None:
-        return self._log_path
+        return self._journal.path if self._journal is not None else None
 
-    def _append(self, record: dict) -> None:
-        if self._log_path is None:
-            return
-        line = (json.dumps(record, separators=(",", ":")) + "\n").encode()
-        self._log_path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(self._log_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        try:
-            os.write(fd, line)  # one write per record: a kill leaves whole lines
-        finally:
-            os.close(fd)
+    def _log(self, record: dict) -> None:
+        if self._journal is not None:
+            self._journal.append(record)
 
-    def _replay_log(self) -> None:
-        path = self._log_path
-        assert path is not None
-        records = read_log(path)
+    def close(self) -> None:
+        """End the episode and release the log file."""
+        self.end_episode()
+        if self._journal is not None:
+            self._journal.close()
+
+    def _replay(self, given: Mapping[str, Any]) -> None:
+        """Carry on from the log: its examples, removals, corrections and settings
+        (a setting given to the constructor wins, and is logged)."""
+        assert self._journal is not None
+        path = self._journal.path
+        records = self._journal.read()
         header = records[0]
-        mine = self._header()
-        for key in ("name", "states", "features", "parameters"):
-            if header.get(key) != mine[key]:
-                raise ValidationError(
-                    f"{path}: line 1: {key}: the log was made by a different session "
-                    f"({header.get(key)!r} != {mine[key]!r})"
-                )
+        problem = self.spec.mismatch(header)
+        if problem is not None:
+            raise ValidationError(f"{path}: line 1: {problem}")
+        logged = TrainingSettings.from_json(header.get("settings", {}),
+                                            f"{path}: line 1: settings")
         for lineno, r in enumerate(records[1:], 2):
             kind = r.get("type")
             try:
                 if kind == "episode":
                     self.episode = int(r["episode"])
+                    self._others_spec = OthersSpec.from_json(r.get("others"))
                     if self.features is None:
                         self.features = tuple(
                             Feature(f["name"], f["kind"]) for f in r["features"]
                         )
                 elif kind == "example":
-                    ex = Example(
-                        id=int(r["id"]),
-                        state=str(r["state"]),
-                        features=tuple(float(v) for v in r["features"]),
-                        done=bool(r["done"]),
-                        next=str(r["next"]),
-                        episode=int(r["episode"]),
-                        tick=int(r["tick"]),
-                        default=bool(r.get("default", False)),
-                        correction=bool(r.get("correction", False)),
-                    )
-                    self._examples.append(ex)
-                    self._next_id = max(self._next_id, ex.id + 1)
+                    self._store.add(Example.from_json(r))
                 elif kind == "remove":
-                    ids = [int(i) for i in r["ids"]]
-                    self._removed.update(ids)
-                    self._undo.append(ids)
+                    self._store.remove([int(i) for i in r["ids"]])
                 elif kind == "restore":
-                    ids = [int(i) for i in r["ids"]]
-                    self._removed.difference_update(ids)
-                    if self._undo and sorted(self._undo[-1]) == sorted(ids):
-                        self._undo.pop()
+                    self._store.restore([int(i) for i in r["ids"]])
                 elif kind == "correction":
-                    by_id = {e.id: e for e in self._examples}
+                    get = self._store.get
                     self.corrections.append(Correction(
                         str(r["state"]), tuple(float(v) for v in r["features"]),
                         bool(r["done"]), str(r["wrong"]), str(r["right"]),
                         str(r["kind"]),
-                        tuple(by_id[int(i)] for i in r["removed"] if int(i) in by_id),
-                        tuple(by_id[int(i)] for i in r["added"] if int(i) in by_id),
+                        tuple(e for e in map(get, map(int, r["removed"])) if e),
+                        tuple(e for e in map(get, map(int, r["added"])) if e),
                     ))
+                elif kind == "settings":
+                    logged = TrainingSettings.from_json(r["settings"],
+                                                        f"{path}: line {lineno}")
                 elif kind in ("end", "session"):
                     pass
                 else:
@@ -807,127 +705,42 @@ class TrainingSession:
                 raise ValidationError(
                     f"{path}: line {lineno}: bad record: {err}"
                 ) from err
+        self.settings = logged
+        if given:
+            self._set(**given)
 
     @classmethod
     def resume(
-        cls, log: str | Path, library: Mapping[str, HFA] | None = None, **kwargs: Any
+        cls, log: str | Path, library: Mapping[str, HFA] | None = None, **settings: Any
     ) -> TrainingSession:
-        """Rebuild a session from its log alone."""
-        header = read_log(Path(log))[0]
-        return cls(
-            header["name"],
-            header["states"],
-            [tuple(f) if f[1] is not None else f[0] for f in header["features"]],
-            header.get("parameters", ()),
-            library,
-            log=log,
-            description=header.get("description", ""),
-            **{**header.get("settings", {}), **kwargs},  # the log's, unless overridden
-        )
-
-
-def _leaf_and_path(tree: DecisionTree, row: Sequence[float]) -> tuple[int, set[int]]:
-    """The leaf a row reaches and the features tested on the way."""
-    used: set[int] = set()
-    i = 0
-    kinds = tree.kinds_
-    while tree.node_feature_[i] >= 0:
-        j = int(tree.node_feature_[i])
-        used.add(j)
-        x = float(row[j])
-        if kinds[j] == "toroidal":
-            x = x - 2 * np.pi * np.floor(x / (2 * np.pi))
-            x = 0.0 if x >= 2 * np.pi else x
-        inside = tree.node_lo_[i] <= x < tree.node_hi_[i]
-        i = int(tree.node_inside_[i] if inside else tree.node_outside_[i])
-    return int(tree.node_leaf_[i]), used
-
-
-def read_log(path: Path) -> list[dict]:
-    """The records of a demonstration log. A torn last line (a kill mid-write) is
-    dropped from the file so that appending can go on."""
-    try:
-        data = path.read_bytes()
-    except OSError as err:
-        raise ValidationError(f"{path}: cannot read the log: {err.strerror}") from err
-    if data and not data.endswith(b"\n"):
-        cut = data.rfind(b"\n") + 1
-        with open(path, "r+b") as fh:
-            fh.truncate(cut)
-        data = data[:cut]
-    records = []
-    for lineno, line in enumerate(
-        data.decode("utf-8", errors="strict").splitlines(), 1
-    ):
-        if not line.strip():
-            continue
+        """Rebuild a session from its log alone; ``settings`` override the log's."""
+        path = Path(log)
+        header = Journal(path).read()[0]
         try:
-            rec = json.loads(line)
-        except json.JSONDecodeError as err:
+            name = header["name"]
+            states = header["states"]
+            features = [tuple(f) if f[1] is not None else f[0]
+                        for f in header["features"]]
+        except (KeyError, TypeError, IndexError) as err:
             raise ValidationError(
-                f"{path}: line {lineno}: invalid JSON: {err.msg}"
-            ) from err
-        if not isinstance(rec, dict):
-            raise ValidationError(f"{path}: line {lineno}: expected an object")
-        records.append(rec)
-    if not records or records[0].get("type") != "session":
-        raise ValidationError(f"{path}: line 1: not a demonstration log (no header)")
-    if records[0].get("version") != LOG_VERSION:
-        raise ValidationError(
-            f"{path}: line 1: version: unknown log version "
-            f"{records[0].get('version')!r}"
-        )
-    return records
+                f"{path}: line 1: not a session header ({type(err).__name__}: {err}); "
+                "expected name, states and features"
+            ) from None
+        return cls(name, states, features, header.get("parameters", ()), library,
+                   log=log, description=header.get("description", ""), **settings)
 
 
-def _example_json(ex: Example) -> dict:
-    d = asdict(ex)
-    d["features"] = list(ex.features)
-    return d
+def _agent_ids(env: object) -> list:
+    """The agents of ``env`` in the order of its arrays: PettingZoo ids, or row
+    numbers for the batched core."""
+    for obj in (env, getattr(env, "unwrapped", None)):
+        ids = getattr(obj, "possible_agents", None)
+        if ids:
+            return list(ids)
+    n = getattr(env, "n_agents", None)
+    if isinstance(n, int | np.integer):
+        return list(range(int(n)))
+    raise GroundingError(
+        f"{type(env).__name__} says neither its possible_agents nor n_agents")
 
 
-def _spec(s: str | tuple | State | Mapping) -> dict:
-    if isinstance(s, State):
-        spec = {"name": s.name, "behavior": s.behavior_name}
-        if s.bindings:
-            spec["bindings"] = dict(s.bindings)
-        return spec
-    if isinstance(s, str):
-        return {"behavior": s}
-    if isinstance(s, tuple) and len(s) == 2 and isinstance(s[1], Mapping):
-        return {"behavior": str(s[0]), "bindings": dict(s[1])}
-    if isinstance(s, Mapping) and "behavior" in s:
-        return {
-            k: (dict(v) if k == "bindings" else v)
-            for k, v in s.items()
-            if k in ("name", "behavior", "bindings")
-        }
-    raise ValidationError(
-        f"state {s!r}: expected a behavior name, (name, bindings), a State or "
-        "{'name':..., 'behavior':..., 'bindings':...}"
-    )
-
-
-def _feature_spec(f: str | Feature | tuple[str, str]) -> tuple[str, str | None]:
-    if isinstance(f, Feature):
-        return f.name, f.kind.value
-    if isinstance(f, str):
-        if f == DONE:
-            raise ValidationError("'done' is always available; do not select it")
-        Feature(f, "continuous")  # syntax check
-        return f, None
-    if isinstance(f, tuple | list) and len(f) == 2:
-        return Feature(f[0], f[1]).name, FeatureKind.parse(f[1]).value
-    raise ValidationError(f"feature {f!r}: expected a name or a (name, kind) pair")
-
-
-@dataclass(frozen=True)
-class _FeatureHolder:
-    name: str
-    features: tuple[Feature, ...]
-
-
-@dataclass(frozen=True)
-class _StatesHolder:
-    name: str
-    states: tuple[State, ...]

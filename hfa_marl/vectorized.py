@@ -2,23 +2,34 @@
 
 The hierarchy is compiled once: every distinct (HFA, bindings, depth) becomes a
 :class:`CompiledNode` with its feature column indices, per-state action codes and
-transition functions (trees as the learner's flat arrays). Runtime state is two arrays
-per node, over all agents: the current state and the done flag. A tick walks the
-hierarchy twice (the transitions of the previous tick, children first, then the
-behaviors); at each node the agents are grouped by current state, and each group is
-handled by one numpy operation, never one Python call per agent. The semantics are
-exactly those of :mod:`hfa_marl.runtime`, and so are the
-random draws (:mod:`hfa_marl.rng`), so both give the same actions tick for tick.
+transition functions. All of a node's transitions are then compiled together: every
+distinct interval test of its trees becomes one bit, and one lookup table, indexed by
+the current state and those bits, gives the next state of a pure leaf, or says an
+impure leaf must draw (:class:`Bits`; a node with too many distinct tests for one
+table walks all its trees side by side instead, :class:`Forest`).
+
+Runtime state is two arrays per node, over all agents: the current state and the
+done flag. A tick walks the hierarchy twice (the transitions of the previous tick,
+children first, then the behaviors). Every node works on all rows at once, with a
+mask of the agents actually at it: a handful of whole-array operations per node and
+test (float32 columns are compared with float32 roundings of the thresholds that give
+exactly the float64 answers), one table lookup per node, no per-state grouping, no
+gathers by index and no masked writes (blends instead). The semantics are exactly
+those of :mod:`hfa_marl.runtime`, and so are the random draws (:mod:`hfa_marl.rng`:
+counter-based, so computing a row that is not at a node changes nothing), so both give
+the same actions tick for tick.
 """
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from hfa_marl._c45 import wrap_angles
+from hfa_marl.angles import wrap_angle, wrap_angles
+from hfa_marl.compiled import CompiledTree
 from hfa_marl.errors import GroundingError, ValidationError
 from hfa_marl.grounding import (
     child_binding,
@@ -27,10 +38,263 @@ from hfa_marl.grounding import (
     state_actions,
     top_binding,
 )
-from hfa_marl.model import DONE_BEHAVIOR, HFA, START, Constant, Function, Tree
-from hfa_marl.rng import DRAWS_PER_TICK, uniforms
+from hfa_marl.model import (
+    DONE_BEHAVIOR,
+    HFA,
+    START,
+    Constant,
+    Function,
+    Transition,
+    Tree,
+)
+from hfa_marl.rng import DRAWS_PER_TICK, uniform, uniforms
 
 _IDLE, _DONE, _ATOMIC, _HFA = 0, 1, 2, 3
+
+
+@dataclass(frozen=True, eq=False)
+class ConstantStep:
+    """A transition that always goes to state ``to`` (staying put included)."""
+
+    to: int
+
+
+@dataclass(frozen=True)
+class Read:
+    """One column of a tree's input: ``slot`` in the tree's row, read from world
+    column ``source`` (-1: the child's done flag), wrapped if ``toroidal``."""
+
+    slot: int
+    source: int
+    toroidal: bool
+
+
+@dataclass(frozen=True, eq=False)
+class TreeStep:
+    """A learned transition: the compiled tree, the state of each of its classes,
+    and the columns some split reads (only those are gathered each tick)."""
+
+    tree: CompiledTree
+    class_state: np.ndarray
+    reads: tuple[Read, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class FunctionStep:
+    """A hand-written transition (called once per state per tick when vectorized,
+    else once per agent: the documented slow path)."""
+
+    fn: Function
+
+
+Step = ConstantStep | TreeStep | FunctionStep
+
+
+@dataclass(eq=False)
+class Forest:
+    """Every transition of one node as one walk: the trees of all its states side by
+    side in one set of walk tables, each state's walk starting at its own root (a
+    constant transition is a root that is a leaf). One walk a tick decides all the
+    node's agents, whatever state each is in.
+
+    Walk tables are indexed by ``2 * node`` (+1 once a test sends the row outside),
+    as :class:`~hfa_marl.compiled.CompiledTree`'s own walk; a leaf loops to itself.
+    ``slots``: the tree-row columns some test reads, packed into the walk's rows in
+    this order (``wf`` holds those packed positions)."""
+
+    depth: int
+    root: np.ndarray  # (k,) 2 * the root node of each state
+    wf: np.ndarray
+    wlo: np.ndarray
+    whi: np.ndarray
+    kids: np.ndarray
+    wleaf: np.ndarray
+    use_lo: bool
+    reads: tuple[Read, ...]  # one per packed column
+    leaf_state: np.ndarray  # (L,) the plurality class's state
+    impure: np.ndarray  # (L,) bool
+    any_impure: bool
+    cdf: np.ndarray  # (L, K) padded with 1.0
+    cls_state: np.ndarray  # (L, K) padded with the last class's state
+    reads_done: bool  # some test reads the child's done flag
+
+
+def _forest(trans: Sequence[Step]) -> Forest:
+    wf: list[np.ndarray] = []
+    wlo: list[np.ndarray] = []
+    whi: list[np.ndarray] = []
+    kids: list[np.ndarray] = []
+    wleaf: list[np.ndarray] = []
+    leaf_state: list[np.ndarray] = []
+    impure: list[np.ndarray] = []
+    cdfs: list[np.ndarray] = []
+    cls: list[np.ndarray] = []
+    roots: list[int] = []
+    slot_of: dict[int, int] = {}
+    reads: list[Read] = []
+    at = n_leaves = depth = 0
+    use_lo = False
+    for i, t in enumerate(trans):
+        roots.append(2 * at)
+        if isinstance(t, TreeStep):
+            tree = t.tree
+            for r in t.reads:
+                if r.slot not in slot_of:
+                    slot_of[r.slot] = len(reads)
+                    reads.append(r)
+            n = tree.n_nodes
+            is_leaf = tree.feature < 0
+            me = np.arange(n, dtype=np.int64)
+            packed = np.array([slot_of.get(int(f), 0) for f in tree.feature.tolist()],
+                              dtype=np.int64)
+            wf.append(np.repeat(np.where(is_leaf, 0, packed), 2))
+            wlo.append(np.repeat(np.where(is_leaf, -np.inf, tree.lo), 2))
+            whi.append(np.repeat(np.where(is_leaf, np.inf, tree.hi), 2))
+            k = np.empty(2 * n, dtype=np.int64)
+            k[0::2] = 2 * (at + np.where(is_leaf, me, tree.inside))
+            k[1::2] = 2 * (at + np.where(is_leaf, me, tree.outside))
+            kids.append(k)
+            wleaf.append(np.repeat(np.where(is_leaf, tree.leaf + n_leaves, -1), 2))
+            leaf_state.append(t.class_state.take(tree.plurality))
+            impure.append(~tree.pure)
+            cdfs.append(tree.cdf)
+            cls.append(np.broadcast_to(t.class_state, tree.cdf.shape))
+            use_lo |= bool((tree.lo[~is_leaf] > -np.inf).any())
+            depth = max(depth, tree.depth)
+            at += n
+            n_leaves += tree.n_leaves
+        else:  # a constant (or a function, handled apart): one leaf, stay or go
+            to = t.to if isinstance(t, ConstantStep) else i
+            wf.append(np.zeros(2, np.int64))
+            wlo.append(np.full(2, -np.inf))
+            whi.append(np.full(2, np.inf))
+            kids.append(np.array([2 * at, 2 * at], np.int64))
+            wleaf.append(np.array([n_leaves, n_leaves], np.int64))
+            leaf_state.append(np.array([to], np.int64))
+            impure.append(np.zeros(1, bool))
+            cdfs.append(np.ones((1, 1)))
+            cls.append(np.array([[to]], np.int64))
+            at += 1
+            n_leaves += 1
+    n_cls = max(c.shape[1] for c in cdfs)
+    cdf = np.ones((n_leaves, n_cls))
+    cls_state = np.empty((n_leaves, n_cls), np.int64)
+    row = 0
+    for c, s in zip(cdfs, cls, strict=True):
+        cdf[row:row + len(c), : c.shape[1]] = c
+        cls_state[row:row + len(c), : c.shape[1]] = s
+        cls_state[row:row + len(c), c.shape[1]:] = s[:, -1:]
+        row += len(c)
+    imp = np.concatenate(impure)
+    return Forest(
+        depth=depth,
+        root=np.array(roots, np.int64),
+        wf=np.concatenate(wf), wlo=np.concatenate(wlo), whi=np.concatenate(whi),
+        kids=np.concatenate(kids), wleaf=np.concatenate(wleaf), use_lo=use_lo,
+        reads=tuple(reads), leaf_state=np.concatenate(leaf_state), impure=imp,
+        any_impure=bool(imp.any()), cdf=cdf, cls_state=cls_state,
+        reads_done=any(r.source < 0 for r in reads),
+    )
+
+
+#: Up to this many agents, a tick runs agent by agent in plain Python over the
+#: same tables (numpy's cost per call is what counts for a handful of rows).
+_SCALAR = 32
+#: Up to this many agents, a node's tests run as one matrix operation.
+_SMALL = 256
+#: Largest table of a bit-coded node (state bits + test bits); past it, the walk.
+_MAX_CODE_BITS = 16
+
+
+def _ceil32(v: float) -> np.float32:
+    """The smallest float32 >= ``v``: for a float32 ``x``, ``x < v`` exactly when
+    ``x < _ceil32(v)`` and ``x >= v`` exactly when ``x >= _ceil32(v)``, so float32
+    columns are tested without a float64 copy, bit for bit as in float64."""
+    with np.errstate(over="ignore"):
+        f = np.float32(v)
+    if float(f) < v:
+        f = np.nextafter(f, np.float32(np.inf))
+    return f
+
+
+@dataclass(frozen=True)
+class Test:
+    """One distinct interval test ``lo <= x < hi`` of a node's trees on the column
+    of ``read``; on the child's done flag, ``on_done``/``on_not_done`` give its
+    outcome for a done and a not-done child."""
+
+    read: Read
+    lo: float
+    hi: float
+    lo32: np.float32
+    hi32: np.float32
+    on_done: bool
+    on_not_done: bool
+
+
+@dataclass(eq=False)
+class Bits:
+    """A node's transitions as one lookup: each distinct test of its trees is one
+    bit, the current state the high bits; ``next_state[code]`` is where the agent
+    goes (a pure leaf's class), ``impure[code]`` says a draw decides instead, at
+    leaf ``leaf[code]`` of the node's :class:`Forest`."""
+
+    tests: tuple[Test, ...]
+    code_dtype: type
+    next_state: np.ndarray
+    impure: np.ndarray | None
+    leaf: np.ndarray
+
+
+def _bits(trans: Sequence[Step], forest: Forest, state_dtype: type) -> Bits | None:
+    k = len(trans)
+    keys: dict[tuple[int, float, float], int] = {}
+    tests: list[Test] = []
+    trees: list[tuple[CompiledTree | None, int, dict[int, Read]]] = []
+    leaf0 = 0
+    for t in trans:
+        if isinstance(t, TreeStep):
+            reads = {r.slot: r for r in t.reads}
+            tree = t.tree
+            for f, lo, hi in zip(tree.feature.tolist(), tree.lo.tolist(),
+                                 tree.hi.tolist(), strict=True):
+                if f < 0 or (f, lo, hi) in keys:
+                    continue
+                keys[(f, lo, hi)] = len(tests)
+                r = reads[f]
+                tests.append(Test(r, lo, hi, _ceil32(lo), _ceil32(hi),
+                                  lo <= 1.0 < hi, lo <= 0.0 < hi))
+            trees.append((tree, leaf0, reads))
+            leaf0 += tree.n_leaves
+        else:
+            trees.append((None, leaf0, {}))
+            leaf0 += 1
+    n_t = len(tests)
+    s_bits = max(1, (k - 1).bit_length())
+    if n_t + s_bits > _MAX_CODE_BITS:
+        return None
+    size = k << n_t
+    leaf = np.empty(size, dtype=np.int64)
+    for s, (tree, off, _) in enumerate(trees):
+        for c in range(1 << n_t):
+            if tree is None:
+                leaf[(s << n_t) | c] = off
+                continue
+            i = 0
+            feat, lo, hi = tree.feature, tree.lo, tree.hi
+            while feat[i] >= 0:
+                j = keys[(int(feat[i]), float(lo[i]), float(hi[i]))]
+                inside = (c >> (n_t - 1 - j)) & 1
+                i = int(tree.inside[i] if inside else tree.outside[i])
+            leaf[(s << n_t) | c] = off + int(tree.leaf[i])
+    imp = forest.impure.take(leaf)
+    return Bits(
+        tests=tuple(tests),
+        code_dtype=np.uint8 if n_t + s_bits <= 8 else np.uint16,
+        next_state=forest.leaf_state.take(leaf).astype(state_dtype),
+        impure=imp if imp.any() else None,
+        leaf=leaf,
+    )
 
 
 @dataclass(eq=False)
@@ -45,23 +309,39 @@ class CompiledNode:
     kind: list[int]
     action: list[int]
     child: list[CompiledNode | None]
-    # per state: ("const", to) | ("tree", tree, class->state, pure leaves) | ("fn", f)
-    trans: list[tuple] = field(default_factory=list)
+    trans: list[Step] = field(default_factory=list)
     # array forms, filled once the states are known
     const_next: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     action_table: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     done_state: int = -1
     has_children: bool = False
+    #: (state, child) of each state whose behavior is an HFA
+    children: list[tuple[int, CompiledNode]] = field(default_factory=list)
+    #: states whose transition is a hand-written function
+    functions: list[int] = field(default_factory=list)
+    forest: Forest | None = None
+    bits: Bits | None = None
+    action_small: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
+    state_dtype: type = np.int8
 
     def finish(self) -> None:
         k = len(self.kind)
         self.const_next = np.array(
-            [t[1] if t[0] == "const" else i for i, t in enumerate(self.trans)],
+            [t.to if isinstance(t, ConstantStep) else i
+             for i, t in enumerate(self.trans)],
             dtype=np.int64,
         )
         self.action_table = np.array(self.action, dtype=np.int64)
+        small = not self.action or (min(self.action) >= -128 and max(self.action) < 128)
+        self.action_small = self.action_table.astype(np.int8 if small else np.int64)
         self.done_state = next((i for i in range(k) if self.kind[i] == _DONE), -1)
         self.has_children = any(c is not None for c in self.child)
+        self.children = [(i, c) for i, c in enumerate(self.child) if c is not None]
+        self.functions = [i for i, t in enumerate(self.trans)
+                          if isinstance(t, FunctionStep)]
+        if len(self.trans) == k:
+            self.forest = _forest(self.trans)
+            self.bits = _bits(self.trans, self.forest, self.state_dtype)
 
 
 def compile_hierarchy(
@@ -93,7 +373,6 @@ def compile_hierarchy(
         )
         cache[key] = node
         nodes.append(node)
-        names = hfa.state_names
         for i, s in enumerate(hfa.states):
             if isinstance(s.behavior, HFA):
                 node.kind.append(_HFA)
@@ -111,31 +390,40 @@ def compile_hierarchy(
                 )
                 node.action.append(acts[i])
                 node.child.append(None)
-            t = hfa.transitions[i]
-            if isinstance(t, Constant):
-                node.trans.append(("const", names.index(t.to)))
-            elif isinstance(t, Tree):
-                cls_state = np.array(
-                    [names.index(str(c)) for c in t.tree.classes_], dtype=np.int64
-                )
-                pure = t.tree.leaf_proba_.max(axis=1) >= 1.0
-                # which columns to gather each tick: only those some split reads
-                n_sel = len(hfa.features)
-                reads = tuple(
-                    (j, -1 if j == n_sel else int(node.cols[j]),
-                     t.tree.kinds_[j] == "toroidal")
-                    for j in t.tree.used_features_
-                )
-                node.trans.append(("tree", t.tree, cls_state, pure, reads))
-            elif isinstance(t, Function):
-                node.trans.append(("fn", t))
-            else:
-                raise ValidationError(f"{hfa.name}: unknown transition {t!r}")
+            node.trans.append(_step(hfa.transitions[i], hfa, node.cols))
+        node.state_dtype = np.int8 if len(hfa.states) <= 127 else np.int64
         node.finish()
         return node
 
     build(behavior, dict(bind or {}), 0)
     return nodes
+
+
+def _step(t: Transition, hfa: HFA, cols: np.ndarray) -> Step:
+    """The array form of transition ``t`` of ``hfa`` (feature columns ``cols``)."""
+    names = hfa.state_names
+    if isinstance(t, Constant):
+        return ConstantStep(names.index(t.to))
+    if isinstance(t, Tree):
+        ct = t.tree.tree_
+        n_sel = len(hfa.features)
+        return TreeStep(
+            ct,
+            np.array([names.index(str(c)) for c in t.tree.classes_], dtype=np.int64),
+            tuple(Read(j, -1 if j == n_sel else int(cols[j]), bool(ct.toroidal[j]))
+                  for j in ct.used_features),
+        )
+    if isinstance(t, Function):
+        return FunctionStep(t)
+    raise ValidationError(f"{hfa.name}: unknown transition {t!r}")
+
+
+def _blend(dst: np.ndarray, src: np.ndarray, where: np.ndarray) -> None:
+    """``dst[where] = src[where]``, in place, as arithmetic (masked writes and
+    ``copyto(where=)`` measured several times slower)."""
+    d = np.subtract(src, dst, dtype=dst.dtype, casting="unsafe")
+    d *= where
+    dst += d
 
 
 class VectorRuntime:
@@ -165,126 +453,464 @@ class VectorRuntime:
         """Start every agent over; ``keys`` are their random stream keys."""
         self.keys = np.asarray(keys, dtype=np.uint64).copy()
         self.n = len(self.keys)
-        self.state = [np.zeros(self.n, dtype=np.int64) for _ in self.nodes]
+        self.state = [np.zeros(self.n, dtype=nd.state_dtype) for nd in self.nodes]
         self.done = [np.zeros(self.n, dtype=bool) for _ in self.nodes]
         self.ticks = np.zeros(self.n, dtype=np.uint64)
         self._all = np.arange(self.n)
+        small = all(len(nd.action) == 0 or (-128 <= min(nd.action) and
+                                            max(nd.action) < 128) for nd in self.nodes)
+        self._actions = np.zeros(self.n, dtype=np.int8 if small else np.int64)
+        self._bases: dict[tuple[int, int], np.ndarray] = {}
+        self._plans: dict[int, tuple] = {}
 
-    def step(self, obs: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+    def step(
+        self,
+        obs: np.ndarray,
+        idx: np.ndarray | None = None,
+        root_next: np.ndarray | int | None = None,
+    ) -> np.ndarray:
         """One tick for the agents ``idx`` (default: all); ``obs`` has one row per
-        agent of the runtime (all world columns). Returns their action indices."""
-        obs = np.asarray(obs)
+        agent of the runtime (all world columns). Returns their action indices.
+
+        ``root_next`` (one state index, or one per agent of ``idx``) replaces the
+        root's own transition this tick: the root goes there, its children still
+        take their own (how a group mirrors a demonstrated agent)."""
+        if type(obs) is not np.ndarray:
+            obs = np.asarray(obs)
         if obs.ndim != 2 or obs.shape[0] != self.n or obs.shape[1] != len(self.columns):
             raise ValueError(
                 f"observations must have shape ({self.n}, {len(self.columns)}), "
                 f"got {obs.shape}"
             )
-        idx = self._all if idx is None else np.asarray(idx, dtype=np.intp)
-        started = self.ticks[idx] > 0
-        deciding = idx if started.all() else idx[started]
-        if len(deciding):
-            self._decide(self.root, deciding, obs)
-        actions = np.empty(self.n, dtype=np.int64)
-        self._perform(self.root, idx, actions)
-        self.ticks[idx] += np.uint64(1)
-        return actions[idx]
+        n = self.n
+        forced = None
+        if root_next is not None:
+            shape = (n,) if idx is None else np.shape(idx)
+            forced = np.broadcast_to(np.asarray(root_next, dtype=np.int64), shape)
+            k = len(self.root.kind)
+            if forced.size and (forced.min() < 0 or forced.max() >= k):
+                raise ValueError(f"root_next must be state indices of "
+                                 f"{self.root.hfa.name}; got {forced.tolist()[:5]}")
+        ticks = self.ticks
+        if idx is None and forced is None and n <= _SCALAR:
+            plan = self._scalar_plan()
+            if plan is not None:
+                return self._scalar_step(plan, obs)
+        # Every node works on all rows at once; ``active`` (None: every row) says
+        # which rows are at the node: no gathers by index, no per-state groups.
+        if idx is None:
+            active = None if ticks.all() else ticks > 0
+            performing = None
+            if forced is not None:
+                forced = forced.astype(self.root.state_dtype)
+        else:
+            idx = np.asarray(idx, dtype=np.intp)
+            performing = np.zeros(n, dtype=bool)
+            performing[idx] = True
+            active = performing & (ticks > 0)
+            if forced is not None:
+                full = self.state[0].copy()
+                full[idx] = forced
+                forced = full
+        if n and (active is None or active.any()):
+            self._decide(self.root, active, {}, obs, forced)
+        actions = self._actions
+        self._perform(self.root, performing, actions)
+        if idx is None:
+            ticks += np.uint64(1)
+            return actions.astype(np.int64)
+        ticks[idx] += np.uint64(1)
+        return actions[idx].astype(np.int64)
+
+    # -- a handful of agents: the same tables, one agent at a time -----------------
+
+    def _scalar_plan(self) -> list[tuple] | None:
+        """Per node, the tables of :class:`Bits` as Python lists (None: some node
+        has no table or a hand-written transition; then numpy does it)."""
+        key = tuple(id(nd.bits) for nd in self.nodes)
+        plan = self._plans.get("scalar")
+        if plan is not None and plan[0] == key:
+            return plan[1]
+        nodes = []
+        for nd in self.nodes:
+            b = nd.bits
+            if b is None or nd.functions:
+                self._plans["scalar"] = (key, None)
+                return None
+            f = nd.forest
+            tests = tuple((t.read.source, t.lo, t.hi, t.read.toroidal) for t in b.tests)
+            nodes.append((
+                tests,
+                b.next_state.tolist(),
+                None if b.impure is None else b.impure.tolist(),
+                b.leaf.tolist(),
+                f.cdf.tolist(),
+                f.cls_state.tolist(),
+                [-1 if c is None else c.id for c in nd.child],
+                nd.action,
+                nd.done_state,
+                nd.depth,
+            ))
+        self._plans["scalar"] = (key, nodes)
+        return nodes
+
+    def _scalar_step(self, plan: list[tuple], obs: np.ndarray) -> np.ndarray:
+        """:meth:`step` for all agents, agent by agent: the tick of
+        :mod:`hfa_marl.runtime` over the compiled tables (same bits, same draws)."""
+        rows = obs.tolist()
+        st = [a.tolist() for a in self.state]
+        dn = [a.tolist() for a in self.done]
+        ticks = self.ticks.tolist()
+        keys = self.keys.tolist()
+        stochastic = self.stochastic
+        nan = float("nan")
+
+        def decide(j: int, i: int, row: list) -> None:
+            (tests, nxt_t, imp_t, leaf_t, cdf, cls, child, _, _, depth) = plan[j]
+            s = st[j][i]
+            c = child[s]
+            d = 0.0
+            if c >= 0:
+                decide(c, i, row)
+                d = 1.0 if dn[c][i] else 0.0
+            code = s
+            for src, lo, hi, tor in tests:
+                if src < 0:
+                    x = d
+                else:
+                    x = row[src]
+                    if tor:
+                        try:
+                            x = wrap_angle(x)
+                        except ValueError:
+                            x = nan
+                code = code + code + (1 if lo <= x < hi else 0)
+            nxt = nxt_t[code]
+            if stochastic and imp_t is not None and imp_t[code]:
+                leaf = leaf_t[code]
+                u = uniform(keys[i], ticks[i] * DRAWS_PER_TICK + depth)
+                k = bisect.bisect_right(cdf[leaf], u)
+                nxt = cls[leaf][min(k, len(cls[leaf]) - 1)]
+            if nxt != s:
+                c = child[nxt]
+                if c >= 0:
+                    st[c][i] = 0
+                    dn[c][i] = False
+            st[j][i] = nxt
+
+        def perform(j: int, i: int) -> int:
+            while True:
+                _, _, _, _, _, _, child, action, done_state, _ = plan[j]
+                s = st[j][i]
+                c = child[s]
+                if c < 0:
+                    if s == done_state:
+                        dn[j][i] = True
+                    return action[s]
+                j = c
+
+        for i, row in enumerate(rows):
+            if ticks[i]:
+                decide(0, i, row)
+        out = np.array([perform(0, i) for i in range(len(rows))], dtype=np.int64)
+        for a, v in zip(self.state, st, strict=True):
+            a[:] = v
+        for a, v in zip(self.done, dn, strict=True):
+            a[:] = v
+        self.ticks += np.uint64(1)
+        return out
+
+    def retarget(self, hfa: HFA) -> None:
+        """Let the root take the transitions of ``hfa``, an HFA over (a subset of)
+        the root's states, its features and parameters: a state ``hfa`` lacks stays
+        put. The runtime state is kept (a session's group picks up a retrained HFA
+        at once)."""
+        root = self.root
+        names = root.hfa.state_names
+        unknown = [n for n in hfa.state_names if n not in names]
+        if unknown or hfa.features != root.hfa.features:
+            raise ValidationError(
+                f"{hfa.name}: cannot take the place of {root.hfa.name}'s transitions "
+                + (f"(states {unknown} are not its states)" if unknown else
+                   "(different features)"))
+        steps: list[Step] = []
+        for s in root.hfa.states:
+            if s.name in hfa.state_names:
+                t = hfa.transitions[hfa.state_index(s.name)]
+            else:
+                t = Constant(s.name)
+            steps.append(_step(t, root.hfa, root.cols))
+        root.trans = steps
+        root.finish()
 
     # -- one node ----------------------------------------------------------------
+    # A node works on every row; ``active`` (a bool mask, None for every row) marks
+    # the agents actually at it, and only their state is written. The draws are
+    # counter-based, so computing a row that is not at the node changes nothing.
 
-    @staticmethod
-    def _positions(st: np.ndarray, n_states: int) -> dict[int, np.ndarray]:
-        """Positions (into ``st``) of the agents in each state that has any."""
-        if n_states == 1:
-            return {0: np.arange(len(st))}
-        counts = np.bincount(st, minlength=n_states)
-        present = np.flatnonzero(counts)
-        if len(present) == 1:
-            return {int(present[0]): np.arange(len(st))}
-        return {int(k): np.flatnonzero(st == k) for k in present}
-
-    def _decide(self, node: CompiledNode, idx: np.ndarray, obs: np.ndarray) -> None:
-        """The transition half of a tick for agents ``idx``, children first."""
+    def _decide(self, node: CompiledNode, active: np.ndarray | None, cols: dict,
+                obs: np.ndarray, forced: np.ndarray | None = None) -> None:
+        """The transition half of a tick for the ``active`` agents, children first;
+        ``forced``: the node's next states (all rows), replacing its transitions.
+        ``cols``: the tick's float columns, read once (see :meth:`_column`)."""
         state = self.state[node.id]
-        st = state[idx]
-        groups = self._positions(st, len(node.kind))
-        nxt = node.const_next[st]  # constants (and "stay") in one gather
-        for k, pos in groups.items():
-            t = node.trans[k]
-            child = node.child[k]
-            if child is None and t[0] == "const":
-                continue
-            who = idx[pos]
+        st = state
+        here: list[tuple[int, np.ndarray, CompiledNode]] = []
+        for k, child in node.children:
+            m = st == k
+            if active is not None:
+                m &= active
+            if m.any():
+                self._decide(child, m, cols, obs)
+                here.append((k, m, child))
+        if forced is not None:
+            nxt = forced
+        else:
             child_done = None
-            if child is not None:
-                self._decide(child, who, obs)
-                child_done = self.done[child.id][who]
-            if t[0] == "tree":
-                nxt[pos] = self._tree_next(node, t, who, child_done, obs)
-            elif t[0] == "fn":
-                flags = (
-                    np.zeros(len(who), dtype=bool) if child_done is None else child_done
-                )
-                nxt[pos] = self._function(node, k, t[1], obs[who][:, node.cols], flags)
+            if node.forest.reads_done:
+                child_done = np.zeros(self.n, dtype=bool)
+                for _, m, child in here:
+                    child_done |= m & self.done[child.id]
+            nxt = self._next(node, st, active, cols, obs, child_done)
+            for k in node.functions:
+                m = st == k
+                if active is not None:
+                    m &= active
+                pos = np.flatnonzero(m)
+                if len(pos):
+                    flags = (np.zeros(len(pos), dtype=bool) if child_done is None
+                             else child_done[pos])
+                    x = obs[pos][:, node.cols]
+                    nxt[pos] = self._function(node, k, node.trans[k].fn, x, flags)
         # entering a different HFA state resets that child, in bulk
         if node.has_children:
-            entered = nxt != st
-            if entered.any():
-                for k in np.unique(nxt[entered]).tolist():
-                    child = node.child[k]
-                    if child is not None:
-                        who = idx[entered & (nxt == k)]
-                        self.state[child.id][who] = 0
-                        self.done[child.id][who] = False
-        state[idx] = nxt
+            ent = nxt != st
+            if active is not None:
+                ent &= active
+            if ent.any():
+                for k, child in node.children:
+                    keep = nxt != k
+                    keep |= ~ent
+                    # blends, not masked writes: several times cheaper in numpy
+                    self.state[child.id] *= keep
+                    self.done[child.id] &= keep
+        if active is None:
+            state[...] = nxt
+        else:
+            _blend(state, nxt, active)
 
-    def _tree_next(
-        self,
-        node: CompiledNode,
-        t: tuple,
-        who: np.ndarray,
-        child_done: np.ndarray | None,
-        obs: np.ndarray,
-    ) -> np.ndarray:
-        _, tree, cls_state, pure, reads = t
-        # rows as the tree's fast path wants them; columns no split reads stay unset
-        x = np.empty((len(who), len(node.cols) + 1), dtype=np.float64)
-        for j, c, toroidal in reads:
-            if c < 0:
-                x[:, j] = False if child_done is None else child_done
-            elif toroidal:
-                x[:, j] = wrap_angles(obs[:, c].take(who).astype(np.float64))
+    def _small_code(self, node: CompiledNode, bits: Bits, st: np.ndarray,
+                    cols: dict, obs: np.ndarray, child_done: np.ndarray | None
+                    ) -> np.ndarray:
+        """The lookup code of every row, all tests in one go (a few rows: numpy's
+        cost per call, not per row, is what counts). Columns in float64, exactly
+        the reference's values."""
+        plan = self._plans.get(node.id)
+        if plan is None or plan[0] is not bits:
+            keys = [(t.read.source, t.read.toroidal) for t in bits.tests
+                    if t.read.source >= 0]
+            uniq = list(dict.fromkeys(keys))
+            where = {k: i for i, k in enumerate(uniq)}
+            src = np.array([where.get((t.read.source, t.read.toroidal), 0)
+                            for t in bits.tests], dtype=np.intp)
+            done = [j for j, t in enumerate(bits.tests) if t.read.source < 0]
+            n_t = len(bits.tests)
+            plan = (bits, uniq, src, done,
+                    np.array([t.hi for t in bits.tests]),
+                    np.array([t.lo for t in bits.tests]),
+                    (1 << np.arange(n_t - 1, -1, -1)).astype(np.intp), n_t)
+            self._plans[node.id] = plan
+        _, uniq, src, done, hi, lo, w, n_t = plan
+        key = ("small", *uniq)
+        x = cols.get(key)
+        if x is None:
+            x = np.empty((self.n, max(1, len(uniq))), dtype=np.float64)
+            for j, (c, tor) in enumerate(uniq):
+                x[:, j] = wrap_angles(obs[:, c].astype(np.float64)) if tor \
+                    else obs[:, c]
+            cols[key] = x
+        x = x.take(src, axis=1)
+        if done:
+            x[:, done] = child_done[:, None]
+        b = x < hi
+        b &= x >= lo
+        code = b @ w
+        code += st.astype(np.intp) << n_t
+        return code
+
+    def _rows_first(self, cols: dict, obs: np.ndarray, source: int) -> np.ndarray:
+        """Column ``source`` of rows-first observations (a dict env's), contiguous:
+        every column the hierarchy reads, copied out in one pass a tick (a strided
+        pass per column would read the whole table each time)."""
+        got = cols.get("rows-first")
+        if got is None:
+            used = sorted({r.source for nd in self.nodes for t in nd.trans
+                           if isinstance(t, TreeStep) for r in t.reads
+                           if r.source >= 0})
+            got = cols["rows-first"] = (
+                {c: i for i, c in enumerate(used)},
+                np.ascontiguousarray(obs.take(used, axis=1).T))
+        where, table = got
+        i = where.get(source)
+        return obs[:, source] if i is None else table[i]
+
+    def _column(self, cols: dict, obs: np.ndarray, r: Read) -> np.ndarray:
+        """World column ``r.source`` as the tests read it (float32 or float64 as
+        given; angles wrapped, in float64), made once a tick."""
+        key = (r.source, r.toroidal)
+        col = cols.get(key)
+        if col is None:
+            if not obs.flags.f_contiguous and self.n > _SMALL:
+                col = self._rows_first(cols, obs, r.source)
             else:
-                x[:, j] = obs[:, c].take(who)
-        leaves = tree.apply_prepared(x)
-        cls = tree.leaf_plurality_.take(leaves)
-        if self.stochastic:
-            # only impure leaves need a draw (same numbers as drawing for all)
-            mixed = np.flatnonzero(~pure.take(leaves))
+                col = obs[:, r.source]
+            if r.toroidal:
+                col = wrap_angles(col.astype(np.float64))
+            elif col.dtype != np.float32 and col.dtype != np.float64:
+                col = col.astype(np.float64)
+            cols[key] = col
+        return col
+
+    def _next(self, node: CompiledNode, st: np.ndarray, active: np.ndarray | None,
+              cols: dict, obs: np.ndarray, child_done: np.ndarray | None
+              ) -> np.ndarray:
+        """Next state of every row from its current state ``st`` (only the active
+        rows' answers are used)."""
+        bits = node.bits
+        if bits is None:  # too many distinct tests for one table: walk the forest
+            return self._walk(node, node.forest, st.astype(np.intp), None, obs,
+                              child_done)
+        if bits.tests and self.n <= _SMALL:
+            code = self._small_code(node, bits, st, cols, obs, child_done)
+        elif bits.tests:
+            code = st.astype(bits.code_dtype)
+            b = np.empty(self.n, dtype=bool)
+            bv = b.view(np.uint8) if bits.code_dtype is np.uint8 else b
+            tmp = None
+            for t in bits.tests:
+                code += code
+                r = t.read
+                if r.source < 0:
+                    if t.on_done == t.on_not_done:
+                        if t.on_done:
+                            code += np.uint8(1)
+                        continue
+                    if t.on_done:
+                        code |= child_done.view(np.uint8) if bv is not b \
+                            else child_done
+                    else:
+                        np.logical_not(child_done, out=b)
+                        code |= bv
+                    continue
+                x = self._column(cols, obs, r)
+                f32 = x.dtype == np.float32
+                np.less(x, t.hi32 if f32 else t.hi, out=b)
+                if t.lo > -np.inf:
+                    if tmp is None:
+                        tmp = np.empty(self.n, dtype=bool)
+                    np.greater_equal(x, t.lo32 if f32 else t.lo, out=tmp)
+                    b &= tmp
+                code |= bv
+        else:
+            code = st
+        code = code.astype(np.intp)  # take converts any other index, slowly
+        nxt = bits.next_state.take(code)
+        if self.stochastic and bits.impure is not None:
+            imp = bits.impure.take(code)
+            if active is not None:
+                imp &= active
+            mixed = np.flatnonzero(imp)
             if len(mixed):
-                w = who[mixed]
-                counter = self.ticks[w] * np.uint64(DRAWS_PER_TICK) + np.uint64(
-                    node.depth
-                )
-                cls[mixed] = tree.draw_many(
-                    leaves[mixed], uniforms(self.keys[w], counter)
-                )
-        return cls_state.take(cls)
+                f = node.forest
+                counter = self.ticks.take(mixed) * np.uint64(DRAWS_PER_TICK)
+                counter += np.uint64(node.depth)
+                u = uniforms(self.keys.take(mixed), counter)
+                lm = bits.leaf.take(code.take(mixed))
+                k = (f.cdf[lm] <= u[:, None]).sum(axis=1)
+                nxt[mixed] = f.cls_state[lm, k]
+        return nxt
+
+    def _walk(self, node: CompiledNode, f: Forest, st: np.ndarray,
+              idx: np.ndarray | None, obs: np.ndarray,
+              child_done: np.ndarray | None) -> np.ndarray:
+        """Next states of the agents at ``node`` (current states ``st``): one walk
+        of the node's forest, each agent from the root of its state's tree."""
+        m = len(st)
+        at = f.root.take(st)
+        if f.depth:
+            nr = len(f.reads)
+            x = np.empty((m, nr), dtype=np.float64)
+            for j, r in enumerate(f.reads):
+                if r.source < 0:
+                    x[:, j] = child_done
+                else:
+                    col = obs[:, r.source]
+                    if idx is not None:
+                        col = col.take(idx)
+                    x[:, j] = wrap_angles(col.astype(np.float64)) if r.toroidal \
+                        else col
+            flat = x.reshape(-1)
+            base = self._base(m, nr)
+            wf, whi, kids = f.wf, f.whi, f.kids
+            for _ in range(f.depth):
+                if nr > 1:
+                    i = wf.take(at)
+                    i += base
+                    v = flat.take(i)
+                else:  # one column: every test reads it
+                    v = flat
+                inside = v < whi.take(at)
+                if f.use_lo:
+                    inside &= v >= f.wlo.take(at)
+                at += ~inside
+                at = kids.take(at)
+        leaves = f.wleaf.take(at)
+        nxt = f.leaf_state.take(leaves)
+        if self.stochastic and f.any_impure:
+            # only impure leaves need a draw (same numbers as drawing for all)
+            mixed = np.flatnonzero(f.impure.take(leaves))
+            if len(mixed):
+                w = mixed if idx is None else idx.take(mixed)
+                counter = self.ticks.take(w) * np.uint64(DRAWS_PER_TICK)
+                counter += np.uint64(node.depth)
+                u = uniforms(self.keys.take(w), counter)
+                lm = leaves.take(mixed)
+                k = (f.cdf[lm] <= u[:, None]).sum(axis=1)
+                nxt[mixed] = f.cls_state[lm, k]
+        return nxt
+
+    def _base(self, m: int, width: int) -> np.ndarray:
+        """``arange(m) * width``, kept for the sizes met (row starts of a walk)."""
+        key = (m, width)
+        b = self._bases.get(key)
+        if b is None:
+            if len(self._bases) > 64:
+                self._bases.clear()
+            b = self._bases[key] = np.arange(m, dtype=np.int64) * width
+        return b
 
     def _perform(
-        self, node: CompiledNode, idx: np.ndarray, actions: np.ndarray
+        self, node: CompiledNode, active: np.ndarray | None, actions: np.ndarray
     ) -> None:
-        """The behavior half: atomic actions, done flags; children perform theirs."""
-        st = self.state[node.id][idx]
-        actions[idx] = node.action_table.take(st)
+        """The behavior half: atomic actions, done flags; children perform theirs.
+        ``actions`` is written as small ints (see :meth:`step`)."""
+        st = self.state[node.id]
+        a = node.action_small.take(st.astype(np.intp))
+        if active is None:
+            actions[...] = a
+        else:
+            _blend(actions, a, active)
         if node.done_state >= 0:
-            raised = idx[st == node.done_state]
-            if len(raised):
-                self.done[node.id][raised] = True
-        if node.has_children:
-            for k, pos in self._positions(st, len(node.kind)).items():
-                child = node.child[k]
-                if child is not None:
-                    self._perform(child, idx[pos], actions)
+            raised = st == node.done_state
+            if active is not None:
+                raised &= active
+            self.done[node.id] |= raised
+        for k, child in node.children:
+            m = st == k
+            if active is not None:
+                m &= active
+            if m.any():
+                self._perform(child, m, actions)
 
     def _function(
         self,

@@ -102,8 +102,8 @@ def test_team_is_a_world(lib):
         assert name in team.columns
     assert not any("angle-to" in c for c in team.columns)  # toroidal: not aggregated
     assert "team-mean(inside-station)" not in team.columns  # categorical: fraction only
-    with pytest.raises(HFAError, match="observe"):
-        team.step([0])
+    with pytest.raises(HFAError, match="sense"):
+        team.command([0])
 
 
 # ------------------------------------------------------------------ aggregates
@@ -117,20 +117,22 @@ def test_aggregates_match_a_direct_computation(lib):
     world.place(np.arange(7), stored=[0, 5, 2, 0, 5, 1, 0])
     world.place([1, 6], position=world.station)  # two inside the station
     obs = world.observe()
-    team.reset(3)
+    team.reset_members(3)
     deposit = team.actions.index("deposit")
     for _ in range(4):  # deposit: the empty members raise done after start, done
-        team.observe(obs)
+        team.sense(obs)
         a = np.full(7, world.actions.index("idle"))
-        a[team.agents] = team.step([deposit, deposit])
+        a[team.agents] = team.command([deposit, deposit])
         obs, *_ = world.step(a)
-    got = team.observe(obs)
+    got = team.sense(obs)
     spec = {aggregate_name(s, c): (s, c) for c in world.columns for s in STATS}
     for t, rows in enumerate(teams):
         r = obs[rows].astype(np.float64)
         stored = r[:, world.column_index["food-stored-in-me"]]
         assert got[t, 0] == pytest.approx(np.mean(stored <= 0))  # deposit done
-        for j, name in enumerate(team.columns[1:], 1):
+        # with unlimited sight every member sees the nearest patch with food
+        assert got[t, team.column_index["team-sees-food"]] == 1.0
+        for j, name in enumerate(team.columns[1:-1], 1):
             stat, col = spec[name]
             v = r[:, world.column_index[col]]
             want = {"mean": v.mean(), "min": v.min(), "max": v.max(),
@@ -146,14 +148,14 @@ def test_a_command_switch_restarts_the_members_in_bulk(lib):
     world = world_of(6)
     team = Team(world, ["harvest", "deposit"], library=lib)
     obs = world.reset(1)
-    team.reset(1)
+    team.reset_members(1)
     h, d, keep = (team.actions.index(a) for a in ("harvest", "deposit", "idle"))
     idle = world.actions.index("idle")
 
     def tick(cmd: int) -> np.ndarray:
         nonlocal obs
-        team.observe(obs)
-        a = team.step([cmd])
+        team.sense(obs)
+        a = team.command([cmd])
         obs, *_ = world.step(a)
         return a
 
@@ -170,8 +172,8 @@ def test_a_command_switch_restarts_the_members_in_bulk(lib):
     assert (a == idle).all()  # every member's deposit performs start
     assert (deposit.ticks == 1).all() and not deposit.state[0].any()
     assert not deposit.done[0].any()
-    assert team.observe(obs)[0, 0] == 0.0  # done fraction starts cleared
-    team.step([d])
+    assert team.sense(obs)[0, 0] == 0.0  # done fraction starts cleared
+    team.command([d])
     tick(keep)
     tick(h)  # harvest again, after other commands: re-issued, restarted
     assert (harvest.ticks == 1).all() and not harvest.state[0].any()
@@ -264,6 +266,37 @@ def test_controllers_of_controllers(controller, lib):
     assert (squads.issued >= 1).all()
     # a command of the colony reaches every squad
     obs = world.observe()
-    colony.observe(obs)
-    colony.step([colony.actions.index("deposit")])
+    colony.sense(obs)
+    colony.command([colony.actions.index("deposit")])
     assert squads.command_names() == ["deposit", "deposit"]
+
+
+def test_a_team_is_a_world_that_steps_its_bottom_world(lib):
+    """The World protocol: reset, observe and step on the teams' rows, rewards
+    summed over each team, the same trajectory as sensing and commanding by hand."""
+    from hfa_marl.grounding import World
+
+    world, other = world_of(6), world_of(6)
+    teams = [[0, 1, 2], [3, 4, 5]]
+    team = Team(world, ["harvest", "deposit"], teams=teams, library=lib)
+    ref = Team(other, ["harvest", "deposit"], teams=teams, library=lib)
+    assert isinstance(team, World)
+    rows = team.reset(4)
+    obs = other.reset(4)
+    ref.reset_members(4)
+    assert np.array_equal(rows, ref.sense(obs))
+    h, d = team.actions.index("harvest"), team.actions.index("deposit")
+    total = np.zeros(2)
+    for k in range(400):
+        cmd = [h, d] if k < 200 else [d, h]
+        rows, rewards, terms, truncs = team.step(cmd)
+        a = np.full(6, other.actions.index("idle"))
+        a[ref.agents] = ref.command(cmd)
+        obs, r, *_ = other.step(a)
+        assert np.array_equal(rows, ref.sense(obs))
+        assert np.allclose(rewards, [r[m].sum() for m in teams])
+        total += rewards
+    assert total.sum() > 0 and total.sum() == world.food_ledger()["deposited"]
+    assert rows.shape == (2, len(team.columns)) and terms.shape == truncs.shape == (2,)
+    assert np.array_equal(team.observe(), rows)
+    assert world.food_ledger() == other.food_ledger()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hfa_marl import TrainingSession
-from hfa_marl.envs import demonstrators as demos
+from hfa_marl.envs import lessons as curriculum
 from hfa_marl.envs.world import ForagingWorld
 
 
@@ -74,12 +74,11 @@ def test_plain_correction_keeps_the_bad_examples():
 
 def test_removals_survive_the_log(tmp_path):
     log = tmp_path / "go-to.jsonl"
-    lesson = demos.go_to_lesson(error_rate=0.3, seed=1, log_dir=tmp_path)
+    lesson = curriculum.go_to_lesson(error_rate=0.3, seed=1, log_dir=tmp_path)
     lesson.teach(np.random.default_rng(1), 4)
     s = lesson.session
-    made = lesson.correct(
-        np.random.default_rng(2), 4, demos._clean(lesson.demonstrator), 5, unlearn=True
-    )
+    trainer = curriculum.corrector(lesson.demonstrator)
+    made = lesson.correct(np.random.default_rng(2), 4, trainer, 5, unlearn=True)
     assert made == len(s.corrections) > 0
     again = TrainingSession.resume(log)
     assert [e.id for e in again.examples] == [e.id for e in s.examples]
@@ -87,7 +86,7 @@ def test_removals_survive_the_log(tmp_path):
 
 
 def test_autonomous_choice_is_a_correction_of_the_state_it_was_in():
-    lesson = demos.go_to_lesson(seed=0)
+    lesson = curriculum.go_to_lesson(seed=0)
     s = lesson.teach(np.random.default_rng(0), 5)
     s.autonomous()
     world = ForagingWorld(n_agents=1, n_food_patches=0, n_waypoints=1)
@@ -128,10 +127,10 @@ def test_report_tells_the_trainer_what_is_missing():
 
 @pytest.mark.parametrize("unlearn", [False, True])
 def test_correct_hierarchy_runs_and_counts(unlearn):
-    _, lessons = demos.forage_curriculum(
-        0, budget=demos.Budget(3, 3, 3, 1), error_rate=0.2
+    _, lessons = curriculum.forage_curriculum(
+        0, budget=curriculum.Budget(3, 3, 3, 1), error_rate=0.2
     )
-    lib2, made = demos.correct_hierarchy(lessons, 6, unlearn=unlearn, episodes=3)
+    lib2, made = curriculum.correct_hierarchy(lessons, 6, unlearn=unlearn, episodes=3)
     assert 0 < made <= 6
     assert sorted(lib2) == ["deposit", "forage", "go-to", "harvest"]
     kinds = {c.kind for les in lessons.values() for c in les.session.corrections}
@@ -144,6 +143,7 @@ def test_resume_restores_undo_corrections_and_settings(tmp_path):
     s = go_to_session(log=log)
     c = s.correct("forward", (30.5, 0.04), False, wrong="rotate-left", right="forward")
     assert c.kind == "noise"
+    s.close()  # one writer at a time (the log is locked)
     again = TrainingSession.resume(log)
     assert len(again.corrections) == 1 and again.corrections[0].kind == "noise"
     assert {e.id for e in again.corrections[0].removed} == {e.id for e in c.removed}

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +21,7 @@ from hfa_marl import (
     hand_written,
     load_library,
 )
-from hfa_marl.library import dumps
+from hfa_marl.library import default_library_path, dumps
 
 
 def goto() -> HFA:
@@ -90,7 +92,91 @@ def test_round_trip_is_exact(lib_dir: Path):
 def test_save_is_atomic_and_leaves_no_temporaries(lib_dir: Path):
     lib = load_library(lib_dir)
     lib.save()
-    assert sorted(p.name for p in lib_dir.iterdir()) == ["go-to.json", "harvest.json"]
+    assert sorted(p.name for p in lib_dir.iterdir()) == [
+        ".library.lock", "go-to.json", "harvest.json", "library.manifest"]
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+class Crash(OSError):
+    """The disk fills up (or the power goes) while the library is being saved."""
+
+
+@pytest.mark.parametrize("where", ["write", "stage", "commit"])
+def test_a_save_that_fails_midway_leaves_the_old_files_and_no_temporaries(
+    lib_dir: Path, monkeypatch, where
+):
+    """The save fails before its commit point (the manifest's rename): while the new
+    harvest is half written (``write``), when it is renamed to its staged name
+    (``stage``), or when the new manifest is renamed into place (``commit``). go-to
+    is unchanged; harvest changed and must keep its old text. (Kills at every
+    point: tests/test_faults.py.)"""
+    before = snapshot(lib_dir)
+    lib = load_library(lib_dir)
+    old = lib["harvest"]
+    changed = HFA(old.name, old.states, old.features, old.transitions,
+                  old.parameters, description="changed")
+    lib.add(changed, replace=True)
+
+    files = []  # the files whose write failed
+    real_replace, real_fdopen, real_mkstemp = os.replace, os.fdopen, tempfile.mkstemp
+    temporaries = {}  # fd -> path of each temporary file the save makes
+
+    def recording_mkstemp(*args, **kwargs):
+        fd, path = real_mkstemp(*args, **kwargs)
+        temporaries[fd] = Path(path)
+        return fd, path
+
+    def failing_replace(src, dst, *args, **kwargs):
+        name = Path(dst).name
+        if (where == "stage" and name.startswith(".harvest.")) or (
+                where == "commit" and name == "library.manifest"):
+            files.append(name)
+            raise Crash("no space left on device")
+        return real_replace(src, dst, *args, **kwargs)
+
+    class HalfWriter:
+        def __init__(self, fh):
+            self.fh = fh
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+            return False
+
+        def write(self, text):
+            self.fh.write(text[: len(text) // 2])
+            self.fh.flush()
+            files.append("harvest")
+            raise Crash("no space left on device")
+
+        def __getattr__(self, name):
+            return getattr(self.fh, name)
+
+    def failing_fdopen(fd, *args, **kwargs):
+        fh = real_fdopen(fd, *args, **kwargs)
+        tmp = temporaries.get(fd)
+        if where == "write" and tmp is not None and tmp.name.startswith(".harvest."):
+            return HalfWriter(fh)
+        return fh
+
+    monkeypatch.setattr(tempfile, "mkstemp", recording_mkstemp)
+    monkeypatch.setattr(os, "replace", failing_replace)
+    monkeypatch.setattr(os, "fdopen", failing_fdopen)
+    with pytest.raises(Crash):
+        lib.save()
+    assert len(files) == 1, "the failure was not injected"
+    monkeypatch.undo()
+    assert snapshot(lib_dir) == before  # the same names, the old bytes
+    assert load_library(lib_dir)["harvest"] == old
+    # and the next save goes through
+    lib.save()
+    assert load_library(lib_dir)["harvest"].description == "changed"
+    assert sorted(p.name for p in lib_dir.iterdir()) == sorted(before)
 
 
 def test_library_error_is_a_value_error_and_hfa_error():
@@ -107,16 +193,118 @@ def test_add_refuses_a_different_behavior_under_a_taken_name():
     assert lib["go-to"] == other
 
 
+#: the shipped behaviors and their parameters (README: "The shipped library")
+SHIPPED = {
+    "go-to": ("A",),
+    "harvest": (),
+    "deposit": (),
+    "forage": (),
+    "forage-team": (),
+    "wall-follow": (),
+    "circumnavigate": (),
+    "orbit-left": ("A",),
+    "orbit-right": ("A",),
+    "figure-eight": ("A", "B"),
+    # limited sight and recruiting teams
+    "explore": (),
+    "harvest-at": ("A",),
+    "forage-search": (),
+    "forage-recruit": (),
+    # trained with the group in the loop
+    "disperse": (),
+    "aggregate": (),
+    "go-to-crowd": ("A",),
+    "harvest-crowd": (),
+    "deposit-crowd": (),
+    "forage-crowd": (),
+}
+#: controllers command teams of the world's agents rather than acting themselves
+CONTROLLERS = {"forage-team", "forage-recruit"}
+
+
+def child(h: HFA, state: str) -> tuple[str, dict[str, str]]:
+    s = h.states[h.state_index(state)]
+    return s.behavior_name, dict(s.bindings)
+
+
 def test_shipped_library_loads():
     lib = load_library()
     assert isinstance(lib, Library)
+    assert lib.path == default_library_path()
+    assert {name: lib[name].parameters for name in lib} == SHIPPED
+    # the paper's three levels: forage -> harvest/deposit -> go-to(A)
+    forage, harvest, deposit, go_to = (
+        lib[n] for n in ("forage", "harvest", "deposit", "go-to")
+    )
+    assert forage.state_names == ("start", "harvest", "deposit")
+    assert child(forage, "harvest") == ("harvest", {})
+    assert child(forage, "deposit") == ("deposit", {})
+    assert forage.states[1].behavior is harvest
+    assert forage.states[2].behavior is deposit
+    assert child(harvest, "go-to") == ("go-to", {"A": "nearest-food"})
+    assert child(deposit, "go-to") == ("go-to", {"A": "station"})
+    assert harvest.states[harvest.state_index("go-to")].behavior is go_to
+    assert deposit.states[deposit.state_index("go-to")].behavior is go_to
+    assert (forage.depth(), harvest.depth(), deposit.depth(), go_to.depth()) == (
+        3, 2, 2, 1
+    )
+    assert forage.descendant_names() == {"harvest", "deposit", "go-to"}
+    assert forage.atomic_behaviors() == {
+        "idle", "forward", "rotate-left", "rotate-right", "load-food", "unload-food"
+    }
+    assert "load-food" in harvest.state_names and harvest.done_index is not None
+    assert "unload-food" in deposit.state_names and deposit.done_index is not None
+    assert go_to.done_index is not None and not list(go_to.children())
+    assert [f.name for f in go_to.features] == ["distance-to(A)", "angle-to(A)"]
+    assert child(lib["figure-eight"], "orbit-left") == ("orbit-left", {"A": "A"})
+    assert child(lib["figure-eight"], "orbit-right") == ("orbit-right", {"A": "B"})
+    # the team controller commands the members to harvest or deposit
+    team = lib["forage-team"]
+    assert {s.behavior_name for s in team.states[1:]} == {"harvest", "deposit"}
+    assert all(f.name.startswith("team-") for f in team.features)
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_each_shipped_behavior_runs_on_a_world_with_every_sense(name):
+    """Every shipped behavior grounds and runs (through the one factory, so the
+    controllers run as teams): on the default world with the crowd senses and the
+    food-in-sight column switched on (sight beyond the arena changes nothing else),
+    which the group and search behaviors read."""
+    from hfa_marl.controllers import TeamRunner
+    from hfa_marl.envs.world import ForagingWorld
+    from hfa_marl.runners import runner_for
+
+    lib = load_library()
+    behavior = lib[name]
+    world = ForagingWorld(sense_agents=True, sight_range=1e4)
+    runner = runner_for(behavior, world, library=lib, team_size=5,
+                        bind=dict.fromkeys(behavior.parameters, "station"))
+    assert isinstance(runner, TeamRunner) == (name in CONTROLLERS)
+    obs = world.reset(seed=3)
+    runner.reset(seed=3)
+    allowed = {world.actions.index(a) for a in behavior.atomic_behaviors()
+               if a in world.actions}
+    for c in getattr(getattr(runner, "team", None), "commands", ()):
+        b = c.behavior
+        allowed |= {world.actions.index(a) for a in
+                    (b.atomic_behaviors() if isinstance(b, HFA) else {b, "idle"})}
+    for _ in range(20):
+        actions = runner.act_array(obs)
+        assert actions.shape == (world.n_agents,)
+        assert np.issubdtype(actions.dtype, np.integer)
+        assert set(actions.tolist()) <= allowed, name
+        obs, *_ = world.step(actions)
 
 
 def edit(lib_dir: Path, name: str, fn) -> None:
+    """Edit a behavior file by hand; the manifest goes, as it would have to (a
+    hand-edited file no longer matches it: tests/test_faults.py), so the folder
+    loads as one without a manifest and the file's content is what is checked."""
     p = lib_dir / f"{name}.json"
     data = json.loads(p.read_text())
     fn(data)
     p.write_text(json.dumps(data))
+    (lib_dir / "library.manifest").unlink(missing_ok=True)
 
 
 def tree_of(data: dict) -> dict:
@@ -233,6 +421,7 @@ def test_recursion_cycle(lib_dir):
 )
 def test_truncated_binary_or_invalid_files(lib_dir, content):
     (lib_dir / "go-to.json").write_bytes(content)
+    (lib_dir / "library.manifest").unlink()  # a hand edit (see edit())
     with pytest.raises(LibraryError, match="go-to.json"):
         load_library(lib_dir)
 

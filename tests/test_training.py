@@ -24,8 +24,10 @@ from hfa_marl import (
     load_library,
 )
 from hfa_marl.demonstrators import KeyboardDemonstrator, ScriptedDemonstrator
-from hfa_marl.envs import demonstrators as demos
+from hfa_marl.envs.episodes import Situation, demonstrate
 from hfa_marl.envs.forager import HandCodedForager
+from hfa_marl.envs.lessons import train_forage_hierarchy, train_go_to
+from hfa_marl.envs.scripted import GoTo
 from hfa_marl.envs.world import ForagingWorld
 
 REPO = Path(__file__).resolve().parent.parent
@@ -33,7 +35,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 @pytest.fixture(scope="module")
 def trained():
-    return demos.train_forage_hierarchy(0)
+    return train_forage_hierarchy(0)
 
 
 def test_records_transition_and_default_with_provenance():
@@ -47,7 +49,7 @@ def test_records_transition_and_default_with_provenance():
     )
     s.start(world, 0, bind={"A": "waypoint-1"})
     assert s.act(obs[0], "forward") == world.actions.index("idle")  # start: a tick
-    assert s.examples == []  # a choice is taken from the second tick on
+    assert s.examples == []  # a press during start waits for the first transition
     a = s.act(obs[0], "forward")
     assert a == world.actions.index("forward")
     ex = s.examples
@@ -69,8 +71,46 @@ def test_records_transition_and_default_with_provenance():
         s.act(obs[0], "start")
 
 
+def test_a_press_on_the_start_tick_is_kept_for_the_first_transition():
+    """A new user presses a key at once and then only on changes: nothing is lost."""
+    world = ForagingWorld(n_agents=1, n_waypoints=1, n_food_patches=0)
+    obs = world.reset(0)
+    s = TrainingSession("go-to", ["rotate-left", "forward"],
+                        ["distance-to(A)", "angle-to(A)"], parameters=["A"])
+    s.start(world, 0, bind={"A": "waypoint-1"})
+    assert s.act(obs[0], "rotate-left") == world.actions.index("idle")
+    assert s.act(obs[0]) == world.actions.index("rotate-left")
+    assert [(e.state, e.next, e.tick) for e in s.examples] == [
+        ("start", "rotate-left", 1), ("rotate-left", "rotate-left", 1)]
+    assert s.train().transitions[0].to == "rotate-left"  # no "no examples" error
+    # a newer press at the first transition wins over the one held from start
+    s.start(world, 0, bind={"A": "waypoint-1"})
+    s.act(obs[0], "rotate-left")
+    s.act(obs[0], "forward")
+    assert s.current == "forward" and s.examples[-2].next == "forward"
+
+
+def test_settings_are_logged_and_survive_resume(tmp_path):
+    log = tmp_path / "s.jsonl"
+    s = TrainingSession("x", ["forward"], [("food-below-me", "continuous")], log=log,
+                        unlearn=False, radius=0.3)
+    assert (s.unlearn, s.radius) == (False, 0.3)
+    s.close()  # one writer at a time (the log is locked)
+    again = TrainingSession.resume(log)
+    assert (again.unlearn, again.radius) == (False, 0.3)
+    again.unlearn = True  # a change mid-session is logged too
+    again.close()
+    assert TrainingSession.resume(log).unlearn is True
+    with pytest.raises(ValidationError, match="'radius' setting"):
+        TrainingSession("y", ["forward"], [("food-below-me", "continuous")],
+                        radius=-1)
+    with pytest.raises(ValidationError, match="unknown setting 'radiuss'"):
+        TrainingSession("y", ["forward"], [("food-below-me", "continuous")],
+                        radiuss=1)
+
+
 def test_train_drops_unreached_states_and_keeps_parameters_unbound(trained):
-    s = demos.train_go_to(0, episodes=3)
+    s = train_go_to(0, episodes=3)
     h = s.train()
     assert h.parameters == ("A",)
     assert {st.name for st in h.states} <= {
@@ -149,7 +189,8 @@ def test_keyboard_demonstrator_takes_one_key_a_tick():
 
 def test_log_replays_into_an_equal_session(tmp_path):
     log = tmp_path / "go-to.jsonl"
-    s = demos.train_go_to(0, episodes=3, log_dir=tmp_path)
+    s = train_go_to(0, episodes=3, log_dir=tmp_path)
+    s.close()  # one writer at a time (the log is locked)
     again = TrainingSession.resume(log)
     assert again.examples == s.examples
     assert again.train() == s.train()
@@ -163,7 +204,7 @@ def test_log_replays_into_an_equal_session(tmp_path):
 
 def test_log_of_another_session_is_refused(tmp_path):
     log = tmp_path / "x.jsonl"
-    demos.train_go_to(0, episodes=1, log_dir=tmp_path)
+    train_go_to(0, episodes=1, log_dir=tmp_path)
     (tmp_path / "go-to.jsonl").rename(log)
     with pytest.raises(ValidationError, match="different session"):
         TrainingSession("other", ["forward"], ["food-below-me"], log=log)
@@ -171,11 +212,12 @@ def test_log_of_another_session_is_refused(tmp_path):
 
 KILLED = textwrap.dedent("""
     import sys, time
-    from hfa_marl.envs import demonstrators as demos
+    from hfa_marl.envs.episodes import Situation, demonstrate
+    from hfa_marl.envs.scripted import GoTo
     from hfa_marl.envs.world import ForagingWorld
     from hfa_marl import TrainingSession
 
-    class Slow(demos.GoTo):
+    class Slow(GoTo):
         def choose(self, f, current, done, upcoming=None):
             time.sleep(0.002)
             return super().choose(f, current, done, upcoming)
@@ -185,8 +227,8 @@ KILLED = textwrap.dedent("""
                         log=sys.argv[1])
     world = ForagingWorld(n_agents=1, n_food_patches=0, n_waypoints=1)
     for ep in range(1000):
-        demos.run_episode(s, world, Slow("waypoint-1"), seed=ep,
-                          bind={"A": "waypoint-1"}, max_ticks=300)
+        demonstrate(s, Situation(world, ep, {"A": "waypoint-1"}, max_ticks=300),
+                    Slow("waypoint-1"))
 """)
 
 
@@ -217,15 +259,14 @@ def test_session_killed_mid_run_resumes_with_nothing_lost(tmp_path):
     # it goes on where it stopped: new examples get fresh ids and are logged too
     world = ForagingWorld(n_agents=1, n_food_patches=0, n_waypoints=1)
     before = len(s.examples)
-    demos.run_episode(
-        s, world, demos.GoTo("waypoint-1"), seed=5000, bind={"A": "waypoint-1"}
-    )
+    demonstrate(s, Situation(world, 5000, {"A": "waypoint-1"}), GoTo("waypoint-1"))
     assert len(s.examples) > before
     ids = [e.id for e in s.examples]
     assert len(set(ids)) == len(ids)
     assert TrainingSession.resume(log).examples == s.examples
 
 
+@pytest.mark.slow
 def test_shipped_library_regenerates_identically(tmp_path):
     from hfa_marl.cli import main
 
@@ -233,7 +274,7 @@ def test_shipped_library_regenerates_identically(tmp_path):
     shipped = REPO / "library"
     names = sorted(p.name for p in shipped.glob("*.json"))
     assert names == sorted(p.name for p in tmp_path.glob("*.json"))
-    for name in names:
+    for name in [*names, "library.manifest"]:  # the manifest pins every child
         assert (tmp_path / name).read_text() == (shipped / name).read_text(), name
     assert sorted(load_library()) == sorted(p[:-5] for p in names)
 
@@ -266,6 +307,7 @@ def hand_coded(world, seed):
     return f.act
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [10, 200])
 def test_learned_forage_reaches_95_percent_of_hand_coded_on_unseen_layouts(n):
     """20 random layouts the demonstrators never saw (training used seeds from
