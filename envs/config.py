@@ -10,6 +10,7 @@ seed by :func:`draw_layout`.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -19,7 +20,20 @@ import numpy as np
 from hfa_marl.features import is_valid_name
 
 #: Ground target names the world reserves; a waypoint may not use them.
-RESERVED_TARGETS = frozenset({"station", "nearest-food", "nearest-agent"})
+RESERVED_TARGETS = frozenset({"station", "nearest-food", "nearest-agent", "crowd"})
+
+#: Largest length (arena_size, speed, radii, ranges) the float32 positions carry:
+#: float32 has a 24-bit significand, so at 1e6 a coordinate resolves 0.0625, a
+#: sixteenth of the default speed; beyond that moves and distances lose their meaning.
+MAX_LENGTH = 1e6
+#: Smallest step, relative to arena_size, a float32 position can still make: a move
+#: of speed must span at least 64 float32 spacings of the largest coordinate.
+MIN_STEP = 64 * 2.0**-23
+#: Most food units a world may hold (patches, drawn or given): the ledger is int64 and
+#: amounts are read as float64, exact only below 2**53.
+MAX_FOOD = 2**53
+#: Bodies may overlap by at most this fraction of ``agent_radius`` (float32 slack).
+OVERLAP_SLACK = 0.01
 
 _AGENT_KEYS = ("positions", "headings", "stored")
 
@@ -232,6 +246,9 @@ class ForagingConfig:
     sense_agents: bool = False
     regrowth: float = 0.0
     max_cycles: int = 1000
+    agent_radius: float = 0.0
+    sight_range: float = math.inf
+    crowd_radius: float = 5.0
     layout: Layout | None = None
 
     def __post_init__(self) -> None:
@@ -255,8 +272,20 @@ class ForagingConfig:
             _check_float("turn_rate", self.turn_rate, 0.0, high=math.pi),
         )
         put(
-            self, "regrowth", _check_float("regrowth", self.regrowth, 0.0, strict=False)
+            self,
+            "regrowth",
+            _check_float("regrowth", self.regrowth, 0.0, strict=False, high=MAX_FOOD),
         )
+        put(
+            self,
+            "agent_radius",
+            _check_float("agent_radius", self.agent_radius, 0.0, strict=False),
+        )
+        put(self, "crowd_radius", _check_float("crowd_radius", self.crowd_radius, 0.0))
+        if self.sight_range == math.inf:
+            put(self, "sight_range", math.inf)
+        else:
+            put(self, "sight_range", _check_float("sight_range", self.sight_range, 0.0))
         if not isinstance(self.sense_agents, bool | np.bool_):
             raise ValueError(
                 "The 'sense_agents' parameter of foraging_v0 must be a bool. "
@@ -280,7 +309,57 @@ class ForagingConfig:
                     f"of its fields, or None. Got {type(layout).__name__} instead."
                 )
             put(self, "layout", layout)
-            self._check_layout(layout)
+        self._check_limits()
+        if self.layout is not None:
+            self._check_layout(self.layout)
+
+    def _check_limits(self) -> None:
+        """Values that validate but would corrupt a run: lengths beyond float32,
+        food beyond the exact ledger, more agents than the memory holds."""
+        for name in (
+            "arena_size",
+            "speed",
+            "sensor_range",
+            "agent_radius",
+            "crowd_radius",
+            "sight_range",
+        ):
+            v = getattr(self, name)
+            if math.isfinite(v) and v > MAX_LENGTH:
+                raise ValueError(
+                    f"The {name!r} parameter of foraging_v0 must be <= {MAX_LENGTH:g}: "
+                    "positions are float32 (24-bit significand), which at 1e6 resolve "
+                    f"only 0.0625. Got {v!r} instead."
+                )
+        step = MIN_STEP * self.arena_size
+        if self.speed < step:
+            raise ValueError(
+                f"The 'speed' parameter of foraging_v0 must be >= {step:.3g} "
+                f"(64 float32 spacings of arena_size={self.arena_size:g}): a smaller "
+                f"move is lost to float32 rounding. Got {self.speed!r} instead."
+            )
+        if self.agent_radius > self.arena_size / 4:
+            raise ValueError(
+                "The 'agent_radius' parameter of foraging_v0 must be <= arena_size / 4 "
+                f"= {self.arena_size / 4:g}. Got {self.agent_radius!r} instead."
+            )
+        food = self.food_per_patch * self.n_food_patches
+        if self.layout is None and food >= MAX_FOOD:
+            raise ValueError(
+                "The 'food_per_patch' parameter of foraging_v0 times n_food_patches "
+                f"must stay below 2**53 = {MAX_FOOD:,} (the exact range of the food "
+                f"ledger). Got {self.food_per_patch} x {self.n_food_patches} = "
+                f"{food:,}."
+            )
+        need = self.n_agents * estimate_bytes_per_agent(self)
+        have = physical_memory()
+        if have and need > have:
+            raise ValueError(
+                f"The 'n_agents' parameter of foraging_v0 is too large for this "
+                f"machine: {self.n_agents:,} agents need about {need / 2**30:,.1f} GiB "
+                f"({estimate_bytes_per_agent(self):,} bytes an agent while stepping) "
+                f"and it has {have / 2**30:,.1f} GiB of physical memory."
+            )
 
     def _check_layout(self, layout: Layout) -> None:
         size = self.arena_size
@@ -291,9 +370,42 @@ class ForagingConfig:
         where = "The 'layout' parameter of foraging_v0"
         if not inside(layout.station):
             raise ValueError(f"{where}: station {layout.station} is outside the arena.")
+        pr = self.patch_radius
+        total = sum(p[2] for p in layout.patches)
+        if total >= MAX_FOOD:
+            raise ValueError(
+                f"{where}: its patches hold {total:,} food units; the food ledger is "
+                f"exact only below 2**53 = {MAX_FOOD:,}."
+            )
         for k, p in enumerate(layout.patches):
-            if not inside(p):
-                raise ValueError(f"{where}: patches[{k}] {p[:2]} is outside the arena.")
+            if not (pr <= p[0] <= size - pr and pr <= p[1] <= size - pr):
+                raise ValueError(
+                    f"{where}: patches[{k}] {p[:2]} (patch_radius={pr:g}) is not "
+                    f"wholly inside the arena [0, {size:g}]^2."
+                )
+        eps = 1e-9 * size
+        sx, sy = layout.station
+        sr = self.station_radius
+        for k, (x, y, _) in enumerate(layout.patches):
+            if math.hypot(x - sx, y - sy) < sr + pr - eps:
+                raise ValueError(f"{where}: patches[{k}] overlaps the station.")
+            for k2, (x2, y2, _) in enumerate(layout.patches[:k]):
+                if math.hypot(x - x2, y - y2) < 2 * pr - eps:
+                    raise ValueError(
+                        f"{where}: patches[{k}] overlaps patches[{k2}] "
+                        f"(patch_radius={pr:g})."
+                    )
+        for k, (ox, oy, r) in enumerate(layout.obstacles):
+            if math.hypot(ox - sx, oy - sy) < sr + r - eps:
+                raise ValueError(f"{where}: obstacles[{k}] overlaps the station.")
+            for k2, (x, y, _) in enumerate(layout.patches):
+                if math.hypot(ox - x, oy - y) < pr + r - eps:
+                    raise ValueError(f"{where}: obstacles[{k}] overlaps patches[{k2}].")
+            for name, (wx, wy) in layout.waypoints.items():
+                if math.hypot(ox - wx, oy - wy) < r:
+                    raise ValueError(
+                        f"{where}: waypoint {name!r} is inside obstacles[{k}]."
+                    )
         for k, o in enumerate(layout.obstacles):
             if not inside(o):
                 raise ValueError(
@@ -328,6 +440,21 @@ class ForagingConfig:
                         raise ValueError(
                             f"{where}: agent_{bad[0]} starts inside obstacles[{k}]."
                         )
+                if self.agent_radius > 0:
+                    from hfa_marl.envs.grid import overlapping_pair
+
+                    pair = overlapping_pair(
+                        pos_a.astype(np.float32),
+                        size,
+                        min_distance(self.agent_radius),
+                    )
+                    if pair is not None:
+                        i, j = pair
+                        raise ValueError(
+                            f"{where}: agent_{i} and agent_{j} overlap (their centres "
+                            f"are closer than 2 * agent_radius = "
+                            f"{2 * self.agent_radius:g})."
+                        )
 
     @classmethod
     def parameter_names(cls) -> tuple[str, ...]:
@@ -343,6 +470,36 @@ class ForagingConfig:
                 f"foraging_v0 got unknown parameters {unknown}; known: {list(known)}"
             )
         return cls(**kwargs)
+
+
+def min_distance(agent_radius: float) -> float:
+    """Closest two bodies' centres may be after a step: 2 * agent_radius less the
+    float32 slack (:data:`OVERLAP_SLACK` of the radius)."""
+    return 2.0 * agent_radius - OVERLAP_SLACK * agent_radius
+
+
+def estimate_bytes_per_agent(config: ForagingConfig) -> int:
+    """Peak bytes an agent costs while the world steps, a deliberate overestimate:
+    the observation buffer (float32 columns, returned and one in flight), about 40
+    float32/int temporaries of the step and sensors, and the neighbour grid and
+    chunked candidate pairs when agents interact. ``benchmarks/env.py`` measured
+    (tracemalloc, 1,000,000 agents) 185 bytes plain (this says 264) and 664 with
+    bodies, sense_agents and sight (this says 704)."""
+    n_lay = len(config.layout.waypoints) if config.layout is not None else None
+    waypoints = config.n_waypoints if n_lay is None else n_lay
+    d = 12 + 2 * waypoints + 5 * config.sense_agents + 1
+    est = 2 * 4 * d + 40 * 4
+    if config.sense_agents or config.agent_radius > 0:
+        est += 400  # grid, candidate pairs (chunked) and per-agent sums
+    return est
+
+
+def physical_memory() -> int:
+    """Bytes of physical memory, or 0 when the system does not say."""
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return 0
 
 
 def draw_layout(config: ForagingConfig, rng: np.random.Generator) -> Layout:

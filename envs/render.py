@@ -1,5 +1,8 @@
-"""Drawing the foraging world: an RGB frame through matplotlib's Agg canvas (no display
-needed), and a window for ``render_mode="human"`` when a display exists.
+"""Drawing the foraging world: :class:`WorldDrawing` draws it on matplotlib axes (the
+one drawing of the world: the RGB frames and the interactive trainer's window both
+use it); :class:`Renderer` makes an RGB frame through matplotlib's Agg canvas (no
+display needed); :class:`HumanWindow` is a window for ``render_mode="human"`` when a
+display exists.
 
 The frame shows the arena and its walls, the station (red disk, "x" at its centre),
 food patches shaded by the share of their food left (empty patches as dashed rings),
@@ -15,19 +18,34 @@ import warnings
 from typing import Any
 
 import numpy as np
-from matplotlib.collections import LineCollection
+from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 
-__all__ = ["HumanWindow", "Renderer", "render_frame"]
+__all__ = [
+    "ARENA",
+    "EMPTY_AGENT",
+    "FOOD",
+    "LOADED_AGENT",
+    "OBSTACLE",
+    "STATION",
+    "WAYPOINT",
+    "HumanWindow",
+    "Renderer",
+    "WorldDrawing",
+    "render_frame",
+]
 
-_FOOD = "#3a9d23"
-_STATION = "#d62728"
-_OBSTACLE = "#7f7f7f"
-_WAYPOINT = "#1f77b4"
-_EMPTY_AGENT = "#222222"
-_LOADED_AGENT = "#ff8c00"
+# The colours of the world, for every picture of it (frames, the trainer's window).
+FOOD = "#3a9d23"
+STATION = "#d62728"
+OBSTACLE = "#7f7f7f"
+OBSTACLE_EDGE = "#555555"
+WAYPOINT = "#1f77b4"
+EMPTY_AGENT = "#222222"
+LOADED_AGENT = "#ff8c00"
+ARENA = "#fbfbf4"
 
 
 class Renderer:
@@ -49,7 +67,7 @@ class Renderer:
         fig = self._fig
         fig.clear()
         ax = fig.add_axes((0.04, 0.13, 0.92, 0.82))
-        _draw_world(ax, world)
+        WorldDrawing(ax, world)
         fig.canvas.draw()
         buf = np.asarray(fig.canvas.buffer_rgba())
         return np.ascontiguousarray(buf[..., :3])
@@ -63,97 +81,247 @@ def render_frame(world: Any, size: int = 640) -> np.ndarray:
     return Renderer(size=size).draw(world)
 
 
-def _draw_world(ax: Any, world: Any) -> None:
-    size = world.config.arena_size
-    ax.set_xlim(0, size)
-    ax.set_ylim(0, size)
-    ax.set_aspect("equal")
-    ax.set_facecolor("#fbfbf4")
-    for side in ax.spines.values():
-        side.set_linewidth(2.5)
-    ax.tick_params(labelsize=7)
-    amounts = world.patch_amounts
-    full = np.maximum(world.initial_patch_amounts, 1)
-    few_patches = len(amounts) <= 24
-    for (x, y), amount, top in zip(world.patch_centers, amounts, full, strict=True):
-        share = float(amount) / float(top)
-        if amount > 0:
-            ax.add_patch(
+class WorldDrawing:
+    """The foraging world drawn on matplotlib axes: the arena and its walls, food
+    patches (shaded by the share of their food left, empty ones as dashed rings,
+    amounts written in them when there are few), the station, obstacles, waypoints
+    (named) and the agents (dots, orange when carrying food, with heading ticks).
+
+    Building it draws ``world`` as it is, with the title (the tick and the food
+    ledger) and the legend unless ``title`` / ``legend`` is False;
+    :meth:`update` redraws in place what moves (patch shading and amounts, agents,
+    title), for a window that follows a running world. :attr:`moving` are the
+    artists that change every tick (to blit), :meth:`remove` takes it all off the
+    axes (a new world).
+    """
+
+    def __init__(
+        self, ax: Any, world: Any, *, title: bool = True, legend: bool = True
+    ) -> None:
+        self.ax = ax
+        self.artists: list[Any] = []
+        size = world.config.arena_size
+        ax.set_xlim(0, size)
+        ax.set_ylim(0, size)
+        ax.set_aspect("equal")
+        ax.set_facecolor(ARENA)
+        for side in ax.spines.values():
+            side.set_linewidth(2.5)
+        ax.tick_params(labelsize=7)
+        self._draw_patches(world)
+        self._draw_station(world)
+        self._draw_obstacles(world)
+        self._draw_waypoints(world)
+        self._draw_agents(world)
+        self._title = title
+        if title:
+            ax.set_title(_ledger_title(world), fontsize=8)
+        if legend:
+            self.artists.append(_legend(ax, world))
+
+    # -- the parts ------------------------------------------------------------------
+
+    def _add(self, artist: Any) -> Any:
+        self.artists.append(artist)
+        return artist
+
+    def _draw_patches(self, world: Any) -> None:
+        ax = self.ax
+        self.amounts = np.array(world.patch_amounts)
+        self._circles, self._labels = [], []
+        few_patches = len(self.amounts) <= 24
+        for (x, y), amount, share in zip(
+            world.patch_centers, self.amounts, _shares(world), strict=True
+        ):
+            circle = self._add(
+                ax.add_patch(
+                    Circle((x, y), world.patch_radius, **_patch_style(amount, share))
+                )
+            )
+            self._circles.append(circle)
+            if few_patches:
+                self._labels.append(
+                    self._add(
+                        ax.text(
+                            x, y, str(int(amount)), ha="center", va="center", fontsize=7
+                        )
+                    )
+                )
+
+    def _draw_station(self, world: Any) -> None:
+        sx, sy = world.station
+        self._add(
+            self.ax.add_patch(
                 Circle(
+                    (sx, sy),
+                    world.station_radius,
+                    facecolor=STATION,
+                    alpha=0.25,
+                    edgecolor=STATION,
+                    linewidth=1.5,
+                )
+            )
+        )
+        self._add(
+            self.ax.plot([sx], [sy], marker="x", color=STATION, markersize=9, mew=2)[0]
+        )
+
+    def _draw_obstacles(self, world: Any) -> None:
+        for x, y, r in world.obstacles:
+            self._add(
+                self.ax.add_patch(
+                    Circle((x, y), r, facecolor=OBSTACLE, edgecolor=OBSTACLE_EDGE)
+                )
+            )
+
+    def _draw_waypoints(self, world: Any) -> None:
+        for name, (x, y) in zip(world.waypoint_names, world.waypoints, strict=True):
+            self._add(
+                self.ax.plot(
+                    [x], [y], marker="+", color=WAYPOINT, markersize=10, mew=2
+                )[0]
+            )
+            self._add(
+                self.ax.annotate(
+                    name,
                     (x, y),
-                    world.patch_radius,
-                    facecolor=_FOOD,
-                    alpha=0.15 + 0.75 * min(share, 1.0),
-                    edgecolor="none",
+                    xytext=(4, 4),
+                    textcoords="offset points",
+                    fontsize=7,
+                    color=WAYPOINT,
+                )
+            )
+
+    def _draw_agents(self, world: Any) -> None:
+        pos = world.positions
+        n = len(pos)
+        colors = _agent_colors(world)
+        radius = float(getattr(world.config, "agent_radius", 0.0))
+        if radius > 0:  # bodies: disks of their size, in data units
+            self._dots = self._add(
+                self.ax.add_collection(
+                    EllipseCollection(
+                        2 * radius,
+                        2 * radius,
+                        0.0,
+                        units="xy",
+                        offsets=pos,
+                        offset_transform=self.ax.transData,
+                        facecolors=colors,
+                        edgecolors="#333333",
+                        linewidths=0.3,
+                        zorder=3,
+                    )
                 )
             )
         else:
-            ax.add_patch(
-                Circle(
-                    (x, y),
-                    world.patch_radius,
-                    facecolor="none",
-                    edgecolor=_FOOD,
-                    linestyle="--",
-                    linewidth=1,
+            dot = float(np.clip(900.0 / np.sqrt(max(n, 1)), 0.5, 30.0))
+            self._dots = self._add(
+                self.ax.scatter(
+                    pos[:, 0], pos[:, 1], s=dot, c=colors, linewidths=0, zorder=3
                 )
             )
-        if few_patches:
-            ax.text(x, y, str(int(amount)), ha="center", va="center", fontsize=7)
-    sx, sy = world.station
-    ax.add_patch(
-        Circle(
-            (sx, sy),
-            world.station_radius,
-            facecolor=_STATION,
-            alpha=0.25,
-            edgecolor=_STATION,
-            linewidth=1.5,
-        )
-    )
-    ax.plot([sx], [sy], marker="x", color=_STATION, markersize=9, mew=2)
-    for x, y, r in world.obstacles:
-        ax.add_patch(Circle((x, y), r, facecolor=_OBSTACLE, edgecolor="#555555"))
-    for name, (x, y) in zip(world.waypoint_names, world.waypoints, strict=True):
-        ax.plot([x], [y], marker="+", color=_WAYPOINT, markersize=10, mew=2)
-        ax.annotate(
-            name,
-            (x, y),
-            xytext=(4, 4),
-            textcoords="offset points",
-            fontsize=7,
-            color=_WAYPOINT,
-        )
-    pos = world.positions
-    n = len(pos)
-    loaded = world.stored > 0
-    colors = np.where(loaded[:, None], _rgb(_LOADED_AGENT), _rgb(_EMPTY_AGENT))
-    dot = float(np.clip(900.0 / np.sqrt(max(n, 1)), 0.5, 30.0))
-    ax.scatter(pos[:, 0], pos[:, 1], s=dot, c=colors, linewidths=0, zorder=3)
-    if n <= 5000:  # heading ticks; beyond that they are a solid smear
-        tick = size * (0.03 if n <= 100 else 0.012)
-        h = world.headings
-        ends = pos + tick * np.stack([np.cos(h), np.sin(h)], axis=1)
-        ax.add_collection(
-            LineCollection(
-                np.stack([pos, ends], axis=1), colors=colors, linewidths=1.0, zorder=3
+        self.moving: list[Any] = [self._dots]
+        self._ticks: LineCollection | None = None
+        if n <= 5000:  # heading ticks; beyond that they are a solid smear
+            self._tick = world.config.arena_size * (0.03 if n <= 100 else 0.012)
+            self._ticks = self._add(
+                self.ax.add_collection(
+                    LineCollection(
+                        _heading_segments(world, self._tick),
+                        colors=colors,
+                        linewidths=1.0,
+                        zorder=3,
+                    )
+                )
             )
-        )
+            self.moving.append(self._ticks)
+
+    # -- following the world --------------------------------------------------------
+
+    def update(self, world: Any) -> bool:
+        """Redraw what moved since the last draw; returns whether the patches
+        changed (their shading is not among the :attr:`moving` artists)."""
+        amounts = world.patch_amounts
+        changed = not np.array_equal(amounts, self.amounts)
+        if changed:
+            self.amounts = np.array(amounts)
+            for circle, amount, share in zip(
+                self._circles, self.amounts, _shares(world), strict=True
+            ):
+                circle.update(_patch_style(amount, share))
+            for label, amount in zip(self._labels, self.amounts, strict=False):
+                label.set_text(str(int(amount)))
+        colors = _agent_colors(world)
+        self._dots.set_offsets(world.positions)
+        self._dots.set_facecolor(colors)
+        if self._ticks is not None:
+            self._ticks.set_segments(_heading_segments(world, self._tick))
+            self._ticks.set_color(colors)
+        if self._title:
+            self.ax.set_title(_ledger_title(world), fontsize=8)
+        return changed
+
+    def remove(self) -> None:
+        """Take the drawing off its axes."""
+        for artist in self.artists:
+            artist.remove()
+        self.artists = []
+
+
+def _shares(world: Any) -> np.ndarray:
+    """The share of each patch's food left."""
+    full = np.maximum(world.initial_patch_amounts, 1)
+    return np.asarray(world.patch_amounts, dtype=np.float64) / full
+
+
+def _patch_style(amount: float, share: float) -> dict[str, Any]:
+    if amount > 0:
+        return {
+            "facecolor": FOOD,
+            "alpha": 0.15 + 0.75 * min(float(share), 1.0),
+            "edgecolor": "none",
+            "linestyle": "-",
+            "linewidth": None,
+        }
+    return {
+        "facecolor": "none",
+        "alpha": None,
+        "edgecolor": FOOD,
+        "linestyle": "--",
+        "linewidth": 1,
+    }
+
+
+def _agent_colors(world: Any) -> np.ndarray:
+    loaded = world.stored > 0
+    return np.where(loaded[:, None], _rgb(LOADED_AGENT), _rgb(EMPTY_AGENT))
+
+
+def _heading_segments(world: Any, length: float) -> np.ndarray:
+    pos, h = world.positions, world.headings
+    ends = pos + length * np.stack([np.cos(h), np.sin(h)], axis=1)
+    return np.stack([pos, ends], axis=1)
+
+
+def _ledger_title(world: Any) -> str:
     ledger = world.food_ledger()
-    ax.set_title(
+    return (
         f"foraging_v0   t={world.t}   in patches {ledger['in_patches']}   "
-        f"carried {ledger['carried']}   deposited {ledger['deposited']}",
-        fontsize=8,
+        f"carried {ledger['carried']}   deposited {ledger['deposited']}"
     )
+
+
+def _legend(ax: Any, world: Any) -> Any:
     handles = [
-        Patch(facecolor=_STATION, alpha=0.4, edgecolor=_STATION, label="station"),
-        Patch(facecolor=_FOOD, alpha=0.7, label="food (shade = share left)"),
+        Patch(facecolor=STATION, alpha=0.4, edgecolor=STATION, label="station"),
+        Patch(facecolor=FOOD, alpha=0.7, label="food (shade = share left)"),
         Line2D(
             [],
             [],
             marker="o",
             color="none",
-            markerfacecolor=_EMPTY_AGENT,
+            markerfacecolor=EMPTY_AGENT,
             markeredgecolor="none",
             label="agent (tick = heading)",
         ),
@@ -162,13 +330,13 @@ def _draw_world(ax: Any, world: Any) -> None:
             [],
             marker="o",
             color="none",
-            markerfacecolor=_LOADED_AGENT,
+            markerfacecolor=LOADED_AGENT,
             markeredgecolor="none",
             label="agent carrying food",
         ),
     ]
     if len(world.obstacles):
-        handles.append(Patch(facecolor=_OBSTACLE, label="obstacle"))
+        handles.append(Patch(facecolor=OBSTACLE, label="obstacle"))
     if len(world.waypoint_names):
         handles.append(
             Line2D(
@@ -176,12 +344,12 @@ def _draw_world(ax: Any, world: Any) -> None:
                 [],
                 marker="+",
                 color="none",
-                markeredgecolor=_WAYPOINT,
+                markeredgecolor=WAYPOINT,
                 mew=2,
                 label="waypoint",
             )
         )
-    ax.legend(
+    return ax.legend(
         handles=handles,
         loc="upper center",
         bbox_to_anchor=(0.5, -0.05),

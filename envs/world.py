@@ -8,7 +8,9 @@
 
 Nothing in :meth:`ForagingWorld.step` or :meth:`ForagingWorld.observe` loops over
 agents in Python; the only Python loops run over the few patches, obstacles, rays and
-waypoints. State is float32 (positions, headings) and int32 (stored food); patch
+waypoints, the collision rounds, and (in :mod:`hfa_marl.envs.grid`, the neighbour grid
+behind bodies and the crowd senses) the rows of a search disk and the chunks of
+candidate pairs. State is float32 (positions, headings) and int32 (stored food); patch
 amounts are int64.
 
 Observations are returned as an (n, d) array in Fortran order (each column is
@@ -25,7 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from hfa_marl.envs.config import ForagingConfig, Layout, draw_layout
+from hfa_marl.angles import wrap_angles
+from hfa_marl.envs import grid as _grid
+from hfa_marl.envs.config import ForagingConfig, Layout, draw_layout, min_distance
 from hfa_marl.features import FeatureKind
 
 #: The atomic behaviors, in action order (the ``Discrete`` action index).
@@ -45,6 +49,10 @@ PI32 = np.float32(np.pi)  # 3.1415927 (just above pi): the float32 bound of angl
 _TWO_PI32 = np.float32(2 * np.pi)
 _BELOW_PI32 = np.nextafter(PI32, np.float32(0))
 _EPS = 1e-4  # slack of obstacle ray hits, see ForagingWorld._obstacle_rays
+#: Rounds of pairwise separation between bodies after the moves of a tick.
+COLLISION_ROUNDS = 4
+#: Passes that put still-overlapping bodies back before all movers are put back.
+_MAX_FIX_PASSES = 32
 _CAT = FeatureKind.CATEGORICAL.value
 _CON = FeatureKind.CONTINUOUS.value
 _TOR = FeatureKind.TOROIDAL.value
@@ -140,6 +148,10 @@ class ForagingWorld:
             cols.append((name, _CON, 0.0, cfg.sensor_range))
         if cfg.sense_agents:
             target("nearest-agent")
+            cols.append(("agents-near-me", _CON, 0.0, float(max(cfg.n_agents - 1, 0))))
+            target("crowd")
+        if math.isfinite(cfg.sight_range):
+            cols.append(("food-in-sight", _CAT, 0.0, 1.0))
         self.columns: tuple[str, ...] = tuple(c[0] for c in cols)
         self.column_kinds: tuple[str, ...] = tuple(c[1] for c in cols)
         self.column_index: Mapping[str, int] = {
@@ -304,15 +316,63 @@ class ForagingWorld:
         return self._observe()
 
     def _free_positions(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        size = self._config.arena_size
+        cfg = self._config
+        size = cfg.arena_size
         pos = rng.uniform(0.0, size, size=(n, 2))
         for _ in range(1000):
             bad = self._in_obstacle(pos)
             if not bad.any():
-                return pos
+                break
             pos[bad] = rng.uniform(0.0, size, size=(int(bad.sum()), 2))
-        raise ValueError(  # pragma: no cover - obstacles never cover the arena
-            "Cannot place agents outside the obstacles: lower n_obstacles."
+        else:  # pragma: no cover - obstacles never cover the arena
+            raise ValueError(
+                "Cannot place agents outside the obstacles: lower n_obstacles."
+            )
+        if cfg.agent_radius > 0 and n > 1:
+            pos = self._place_bodies(pos, rng)
+        return pos
+
+    def _place_bodies(self, pos: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Redraw the agents whose bodies overlap another (the later-drawn, or the
+        higher index of two drawn together) until none do: random sequential
+        placement, in rounds over all the overlapping agents at once."""
+        cfg = self._config
+        n = len(pos)
+        size = cfg.arena_size
+        r = cfg.agent_radius
+        free = size * size - sum(math.pi * o[2] ** 2 for o in self._obstacles)
+        cover = n * math.pi * r * r / max(free, 1e-300)
+        if cover > 0.45:
+            raise ValueError(
+                f"Cannot place {n} agents of agent_radius={r:g} without overlaps: "
+                f"their bodies would cover {cover:.0%} of the free arena (at most 45% "
+                "fits by random placement). Lower n_agents or agent_radius, or raise "
+                "arena_size."
+            )
+        two_r = 2.0 * r
+        todo = np.arange(n)
+        for _ in range(2000):
+            p32 = pos.astype(np.float32)
+            x = np.ascontiguousarray(p32[:, 0])
+            y = np.ascontiguousarray(p32[:, 1])
+            grid = _grid.Grid(x, y, size, two_r)
+            i, j, _ = _grid.close_pairs(grid, todo, two_r)
+            if i.size == 0:
+                return pos
+            # i is one of the new draws; redraw it if j is settled or comes later
+            in_todo = np.zeros(n, dtype=bool)
+            in_todo[todo] = True
+            redo = np.where(in_todo[j], np.maximum(i, j), i)
+            todo = np.unique(redo)
+            pos[todo] = rng.uniform(0.0, size, size=(todo.size, 2))
+            for _ in range(1000):
+                bad = self._in_obstacle(pos[todo])
+                if not bad.any():
+                    break
+                pos[todo[bad]] = rng.uniform(0.0, size, size=(int(bad.sum()), 2))
+        raise ValueError(  # pragma: no cover - the coverage check comes first
+            f"Cannot place {n} agents of agent_radius={r:g} without overlaps after "
+            "2000 rounds of redrawing: lower n_agents or agent_radius."
         )
 
     def _in_obstacle(self, pos: np.ndarray) -> np.ndarray:
@@ -389,6 +449,18 @@ class ForagingWorld:
                     f"place: stored must be ints in [0, capacity={cap}]. "
                     f"Got {stored!r}."
                 )
+        if position is not None and self._config.agent_radius > 0:
+            new = self._pos.copy()
+            new[:, idx] = pos.T
+            pair = _grid.overlapping_pair(
+                new.T, self._config.arena_size, min_distance(self._config.agent_radius)
+            )
+            if pair is not None:
+                raise ValueError(
+                    f"place: {agent_id(pair[0])} and {agent_id(pair[1])} would overlap "
+                    f"(centres closer than 2 * agent_radius = "
+                    f"{2 * self._config.agent_radius:g})."
+                )
         if position is not None:
             self._pos[:, idx] = pos.T
         if heading is not None:
@@ -424,7 +496,10 @@ class ForagingWorld:
         self._ray_columns(x, y, c, s, buf[row : row + len(RAYS)])
         row += len(RAYS)
         if cfg.sense_agents:
-            self._agent_columns(x, y, c, s, buf[row], buf[row + 1])
+            self._agent_columns(x, y, c, s, buf[row : row + 5])
+            row += 5
+        if math.isfinite(cfg.sight_range):
+            buf[row] = self._seen
         self._stale = False
         return buf.T
 
@@ -448,6 +523,7 @@ class ForagingWorld:
             below.fill(0.0)
             self._near = np.zeros(n, dtype=np.intp)
             self._under = np.zeros(n, dtype=bool)
+            self._seen = np.zeros(n, dtype=bool)
             return
         px, py = self._patch_xy
         best = np.empty(n, dtype=np.float32)
@@ -474,6 +550,13 @@ class ForagingWorld:
         self._under = best <= r * r
         np.multiply(self._amounts.astype(np.float32).take(near), self._under, out=below)
         _target(px.take(near), py.take(near), x, y, c, s, dist, ang)
+        sight = self._config.sight_range
+        if math.isfinite(sight):
+            # the nearest patch with food is the nearest seen one, if it is seen
+            self._seen = best <= np.float32(sight) ** 2
+            unseen = ~self._seen
+            dist[unseen] = self.no_food_distance
+            ang[unseen] = 0.0
 
     def _ray_columns(
         self,
@@ -585,28 +668,124 @@ class ForagingWorld:
         np.maximum(inv, 0, out=inv)
         np.fmin(out, inv, out=out)
 
+    def _agent_senses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """From one neighbour grid: the nearest other agent within sight (index, or
+        -1), and how many others are within crowd_radius (and sight) with their
+        centroid (float64 x, y; nan where none)."""
+        cfg = self._config
+        x, y = self._pos
+        n = len(x)
+        radius = min(cfg.crowd_radius, cfg.sight_range)
+        grid = _grid.Grid(x, y, cfg.arena_size, radius / 3)
+        diag = 1.01 * math.sqrt(2.0) * cfg.arena_size
+        count, cx, cy, j, _ = _grid.senses(
+            grid, np.arange(n), radius, cfg.sight_range, diag
+        )
+        return j, count, cx, cy
+
     def _agent_columns(
         self,
         x: np.ndarray,
         y: np.ndarray,
         c: np.ndarray,
         s: np.ndarray,
-        dist: np.ndarray,
-        ang: np.ndarray,
+        out: np.ndarray,
     ) -> None:
+        """nearest-agent (within sight), agents-near-me and the crowd's centroid
+        (within crowd_radius and sight)."""
         n = len(x)
-        if n < 2:
-            dist.fill(self.no_food_distance)
-            ang.fill(0.0)
-            return
-        from scipy.spatial import cKDTree
+        far = self.no_food_distance
+        j, count, cx, cy = self._agent_senses()
+        self._agent_cache = (j, count, cx, cy)
+        found = j >= 0
+        jj = np.where(found, j, np.arange(n))
+        _target(x.take(jj), y.take(jj), x, y, c, s, out[0], out[1])
+        out[0][~found] = far
+        out[1][~found] = 0.0
+        out[2] = count
+        some = count > 0
+        cx = np.where(some, cx, x).astype(np.float32)
+        cy = np.where(some, cy, y).astype(np.float32)
+        _target(cx, cy, x, y, c, s, out[3], out[4])
+        out[3][~some] = far
+        out[4][~some] = 0.0
 
-        pts = self._pos.T.astype(np.float64)
-        tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
-        _, j = tree.query(pts, k=2)
-        me = np.arange(n)
-        other = np.where(j[:, 0] == me, j[:, 1], j[:, 0])
-        _target(x.take(other), y.take(other), x, y, c, s, dist, ang)
+    # ------------------------------------------------------ spatial protocol
+    def target_positions(self, target: str) -> tuple[np.ndarray, np.ndarray]:
+        """Where the ground target ``target`` is as each agent senses it now: (n, 2)
+        float32 positions and (n,) bools, False where the agent senses none (no
+        food left or none in sight, no other agent in sight, an empty crowd).
+
+        Targets: ``station``, ``nearest-food``, the waypoints, ``nearest-agent``
+        and ``crowd`` (the last two whether or not ``sense_agents`` adds their
+        columns)."""
+        self._require_reset()
+        if self._stale:
+            self._observe()
+        n = self.n_agents
+        pos = np.zeros((n, 2), dtype=np.float32)
+        if target == "station":
+            pos[:] = self._station
+            return pos, np.ones(n, dtype=bool)
+        if target in self.waypoint_names:
+            pos[:] = self._waypoints[self.waypoint_names.index(target)]
+            return pos, np.ones(n, dtype=bool)
+        if target == "nearest-food":
+            ok = (
+                np.zeros(n, dtype=bool)
+                if not (self._amounts > 0).any()
+                else (
+                    self._seen.copy()
+                    if math.isfinite(self._config.sight_range)
+                    else np.ones(n, dtype=bool)
+                )
+            )
+            pos[:] = (
+                self._patch_xy.T.take(self._near, axis=0) if len(self._amounts) else 0.0
+            )
+            pos[~ok] = 0.0
+            return pos, ok
+        if target in ("nearest-agent", "crowd"):
+            cache = getattr(self, "_agent_cache", None)
+            if not self._config.sense_agents or cache is None:
+                cache = self._agent_senses()
+            j, count, cx, cy = cache
+            if target == "nearest-agent":
+                ok = j >= 0
+                pos[ok] = self._pos.T[j[ok]]
+            else:
+                ok = count > 0
+                pos[ok, 0] = cx[ok]
+                pos[ok, 1] = cy[ok]
+            return pos, ok
+        known = [
+            "station",
+            "nearest-food",
+            *self.waypoint_names,
+            "nearest-agent",
+            "crowd",
+        ]
+        raise ValueError(f"Unknown target {target!r}; known: {known}.")
+
+    def relative(
+        self, points: np.ndarray, valid: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``distance-to`` and ``angle-to`` values (float32, the columns'
+        conventions) of ``points[i]`` from agent ``i``; where ``valid`` is False,
+        the values of a target nothing senses (``no_food_distance`` and 0.0)."""
+        self._require_reset()
+        n = self.n_agents
+        pts = np.asarray(points, dtype=np.float32).reshape(n, 2)
+        ok = np.asarray(valid, dtype=bool).reshape(n)
+        x, y = self._pos
+        c = np.cos(self._h)
+        s = np.sin(self._h)
+        dist = np.empty(n, dtype=np.float32)
+        ang = np.empty(n, dtype=np.float32)
+        _target(pts[:, 0], pts[:, 1], x, y, c, s, dist, ang)
+        dist[~ok] = self.no_food_distance
+        ang[~ok] = 0.0
+        return dist, ang
 
     # ------------------------------------------------------------------- step
     def step(
@@ -655,6 +834,8 @@ class ForagingWorld:
             stay = np.flatnonzero(blocked)
             nx[stay] = x[stay]
             ny[stay] = y[stay]
+        if cfg.agent_radius > 0:
+            self._resolve_bodies(x, y, nx, ny)
         x[:] = nx
         y[:] = ny
         # load: the patch under the agent, if it has food and the agent has room
@@ -667,7 +848,7 @@ class ForagingWorld:
         # unload inside the station
         unloaded = stored * ((a == UNLOAD_FOOD) & self._inside)
         stored -= unloaded
-        self._deposited += int(unloaded.sum(dtype=np.int64))
+        self._add_deposits(unloaded)
         rewards = unloaded.astype(np.float32)
         # regrowth
         if cfg.regrowth > 0:
@@ -681,6 +862,125 @@ class ForagingWorld:
         terminations = np.zeros(n, dtype=bool)
         truncations = np.full(n, self._t >= cfg.max_cycles, dtype=bool)
         return obs, rewards, terminations, truncations
+
+    def _resolve_bodies(
+        self, x0: np.ndarray, y0: np.ndarray, x: np.ndarray, y: np.ndarray
+    ) -> None:
+        """Move the proposed positions ``(x, y)`` (in place) so that no two bodies
+        overlap, given that the positions ``(x0, y0)`` at the start of the tick do
+        not.
+
+        ``COLLISION_ROUNDS`` rounds of pairwise separation: every overlapping pair
+        with an agent that moved or was pushed is pushed apart along the line of
+        centres, each by half the overlap (pushes from all pairs add up; both
+        bodies yield equally, whatever their indices). A push is clamped to the
+        walls and to ``agent_radius`` per coordinate per tick; a push into an
+        obstacle is undone. Then the fix passes: every agent of a pair still closer
+        than ``min_distance`` that moved this tick goes back to where it started
+        the tick (both, if both moved); going back can uncover a new overlap, so
+        this repeats, up to ``_MAX_FIX_PASSES`` times, after which every agent that
+        moved goes back: the start state is valid, so this always ends valid.
+
+        All of it runs on one grid binned at the proposed positions: every position
+        met here lies within ``D = max(sqrt(2) * agent_radius, speed)`` of the
+        binned one, so the pairs binned within ``2 * agent_radius + 2 * D`` (listed
+        once per agent, when it is first displaced) hold every overlap.
+        """
+        cfg = self._config
+        n = cfg.n_agents
+        r = cfg.agent_radius
+        moved = (x != x0) | (y != y0)
+        if n < 2 or not moved.any():
+            return
+        size = np.float32(cfg.arena_size)
+        slack = max(math.sqrt(2.0) * r, cfg.speed) * (1 + 1e-6)
+        reach = 2 * r + 2 * slack + 1e-6 * cfg.arena_size
+        grid = _grid.Grid(x, y, cfg.arena_size, reach)
+        m = np.float32(r)
+        lo_x, hi_x = np.maximum(x - m, 0), np.minimum(x + m, size)
+        lo_y, hi_y = np.maximum(y - m, 0), np.minimum(y + m, size)
+        # The candidate pairs: binned within reach, one end displaced. An agent's
+        # pairs are listed when it is first displaced (moved, or pushed).
+        listed = np.zeros(n, dtype=bool)
+        pairs_i: list[np.ndarray] = []
+        pairs_j: list[np.ndarray] = []
+
+        def list_pairs(new: np.ndarray) -> None:
+            i, j, _ = _grid.close_pairs(grid, new, reach)
+            keep = ~listed.take(j)
+            pairs_i.append(i[keep])
+            pairs_j.append(j[keep])
+            listed[new] = True
+
+        list_pairs(np.flatnonzero(moved))
+        pi = np.concatenate(pairs_i)
+        pj = np.concatenate(pairs_j)
+        two_r2 = np.float32((2.0 * r) ** 2)
+        target = np.float32(2.0 * r * (1 + 1e-4))
+        for _ in range(COLLISION_ROUNDS):
+            ux = x.take(pi) - x.take(pj)
+            uy = y.take(pi) - y.take(pj)
+            d2 = ux * ux + uy * uy
+            disp = (x != x0) | (y != y0)
+            hit = (d2 < two_r2) & (disp.take(pi) | disp.take(pj))
+            k = np.flatnonzero(hit)
+            if k.size == 0:
+                break
+            i, j = pi.take(k), pj.take(k)
+            ux, uy, d = ux.take(k), uy.take(k), np.sqrt(d2.take(k))
+            same = d == 0  # coincident centres: part along the start positions
+            if same.any():
+                ux[same] = x0.take(i[same]) - x0.take(j[same])
+                uy[same] = y0.take(i[same]) - y0.take(j[same])
+                d[same] = np.hypot(ux[same], uy[same])
+            with np.errstate(invalid="ignore", divide="ignore"):
+                push = np.where(d > 0, (target - d) / (2 * d), 0).astype(np.float32)
+            ux *= push
+            uy *= push
+            ends = np.concatenate([i, j])
+            px = np.bincount(ends, np.concatenate([ux, -ux]), minlength=n)
+            py = np.bincount(ends, np.concatenate([uy, -uy]), minlength=n)
+            who = np.unique(ends)
+            nx = np.clip(
+                x.take(who) + px.take(who).astype(np.float32),
+                lo_x.take(who),
+                hi_x.take(who),
+            )
+            ny = np.clip(
+                y.take(who) + py.take(who).astype(np.float32),
+                lo_y.take(who),
+                hi_y.take(who),
+            )
+            if self._n_obstacles:
+                bad = self._in_obstacle(np.stack([nx, ny], axis=1).astype(np.float64))
+                nx[bad] = x.take(who[bad])
+                ny[bad] = y.take(who[bad])
+            x[who] = nx
+            y[who] = ny
+            new = who[~listed.take(who)]
+            if new.size:
+                list_pairs(new)
+                pi = np.concatenate(pairs_i)
+                pj = np.concatenate(pairs_j)
+        lim = np.float32(min_distance(r) ** 2)
+        for _ in range(_MAX_FIX_PASSES):
+            dx = x.take(pi) - x.take(pj)
+            dy = y.take(pi) - y.take(pj)
+            disp = (x != x0) | (y != y0)
+            bad = (dx * dx + dy * dy < lim) & (disp.take(pi) | disp.take(pj))
+            k = np.flatnonzero(bad)
+            if k.size == 0:
+                return
+            back = np.concatenate([pi.take(k), pj.take(k)])
+            back = back[disp.take(back)]
+            x[back] = x0.take(back)
+            y[back] = y0.take(back)
+        x[:] = x0
+        y[:] = y0
+
+    def _add_deposits(self, unloaded: np.ndarray) -> None:
+        """Count the units unloaded this tick (per agent) into the ledger."""
+        self._deposited += int(unloaded.sum(dtype=np.int64))
 
     def _load(self, loaders: np.ndarray) -> None:
         """Grant one unit to each loader; where a patch has fewer units than loaders,
@@ -752,10 +1052,8 @@ def invalid_action_message(agent: str, value: Any) -> str:
 
 
 def _wrap(h: np.ndarray) -> np.ndarray:
-    """Headings into [-pi, pi) as float32."""
-    h = np.asarray(
-        np.mod(np.asarray(h, np.float64) + np.pi, 2 * np.pi) - np.pi, np.float32
-    )
+    """Headings into [-pi, pi) as float32 (the core's one angle wrap, shifted)."""
+    h = np.asarray(wrap_angles(np.asarray(h, np.float64) + np.pi) - np.pi, np.float32)
     return np.clip(h, -PI32, _BELOW_PI32)
 
 

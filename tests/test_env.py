@@ -31,6 +31,7 @@ from hfa_marl.envs import (
     RandomPolicy,
     foraging_v0,
 )
+from hfa_marl.envs.config import RESERVED_TARGETS
 from hfa_marl.envs.world import PI32, RAYS
 from hfa_marl.features import KINDS, parse_feature
 
@@ -105,8 +106,25 @@ def test_optional_columns():
         "distance-to(waypoint-2)",
         "angle-to(waypoint-2)",
     )
-    assert u.columns[-2:] == ("distance-to(nearest-agent)", "angle-to(nearest-agent)")
+    assert u.columns[-5:] == (
+        "distance-to(nearest-agent)",
+        "angle-to(nearest-agent)",
+        "agents-near-me",
+        "distance-to(crowd)",
+        "angle-to(crowd)",
+    )
     assert u.observation_space("agent_0").shape == (len(u.columns),)
+    assert "food-in-sight" not in u.columns
+    kinds = dict(zip(u.columns, u.column_kinds, strict=True))
+    assert kinds["agents-near-me"] == "continuous"
+    assert kinds["angle-to(crowd)"] == "toroidal"
+    u = foraging_v0.parallel_env(sight_range=15.0, sense_agents=True).unwrapped
+    assert u.columns[-1] == "food-in-sight"
+    assert u.column_kinds[-1] == "categorical"
+    for name in u.columns:
+        parse_feature(name)
+    # defaults: today's twelve columns, nothing more
+    assert len(foraging_v0.parallel_env(agent_radius=0.5).unwrapped.columns) == 12
 
 
 def test_defaults():
@@ -125,11 +143,15 @@ def test_defaults():
         False,
         0,
     )
+    assert (c.agent_radius, c.sight_range, c.crowd_radius) == (0.0, math.inf, 5.0)
+    assert "crowd" in RESERVED_TARGETS and "nearest-agent" in RESERVED_TARGETS
 
 
-def test_spaces_are_shared_objects():
+def test_spaces_are_cached_per_agent():
     env = foraging_v0.parallel_env(n_agents=3)
-    assert env.observation_space("agent_0") is env.observation_space("agent_2")
+    assert env.observation_space("agent_0") is env.observation_space("agent_0")
+    assert env.observation_space("agent_0") is not env.observation_space("agent_2")
+    assert env.observation_space("agent_0") == env.observation_space("agent_2")
     assert env.action_space("agent_1") is env.action_space("agent_1")
     assert isinstance(env.action_space("agent_0"), Discrete)
     assert env.action_space("agent_0").n == 6
@@ -302,11 +324,44 @@ def test_missing_action_and_world_shape_errors():
         ("sense_agents", "yes"),
         ("n_waypoints", 1.0),
         ("layout", 3),
+        ("agent_radius", -0.5),
+        ("agent_radius", float("inf")),
+        ("agent_radius", 30.0),
+        ("crowd_radius", 0.0),
+        ("sight_range", 0.0),
+        ("sight_range", float("nan")),
+        ("sight_range", -float("inf")),
+        ("sight_range", 1e7),
+        ("arena_size", 1e7),
+        ("speed", 1e7),
+        ("speed", 1e-6),
+        ("sensor_range", 1e9),
+        ("crowd_radius", 1e7),
+        ("regrowth", 1e300),
+        ("food_per_patch", 2**60),
+        ("n_agents", 10**13),
     ],
 )
 def test_invalid_parameters_name_themselves(name, value):
     with pytest.raises(ValueError, match=repr(name)):
         foraging_v0.parallel_env(**{name: value})
+
+
+def test_limits_say_why():
+    with pytest.raises(ValueError, match=r"<= 1e\+06: positions are float32"):
+        ForagingConfig(arena_size=2e6)
+    with pytest.raises(ValueError, match=r"2\*\*53"):
+        ForagingConfig(food_per_patch=2**51, n_food_patches=6)
+    ForagingConfig(food_per_patch=2**50, n_food_patches=6)  # below the limit
+    with pytest.raises(ValueError, match=r"GiB.*physical memory"):
+        ForagingConfig(n_agents=10**13)
+    with pytest.raises(ValueError, match="64 float32 spacings"):
+        ForagingConfig(arena_size=1e6, speed=0.001)
+    ForagingConfig(regrowth=2.0**53)  # the bound itself is fine ...
+    w = ForagingWorld(regrowth=2.0**53, food_per_patch=5)
+    w.reset(0)
+    w.step(np.full(10, IDLE))  # ... and does not overflow the int64 amounts
+    assert np.all(w.patch_amounts == 5)
 
 
 def test_unknown_parameter_and_render_mode():
@@ -343,6 +398,46 @@ def test_bad_layouts():
                 agents={"positions": [(51, 50)]},
             ),
         )
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        ({"obstacles": ((12, 10, 3),)}, r"obstacles\[0\] overlaps the station"),
+        (
+            {"patches": ((50, 50, 3),), "obstacles": ((30, 30, 2), (55, 50, 3))},
+            r"obstacles\[1\] overlaps patches\[0\]",
+        ),
+        ({"patches": ((50, 50, 3), (14, 10, 3))}, r"patches\[1\] overlaps the station"),
+        (
+            {"patches": ((50, 50, 3), (70, 70, 1), (50, 50, 4))},
+            r"patches\[2\] overlaps patches\[0\]",
+        ),
+        (
+            {"patches": ((50, 50, 3), (57, 50, 1))},
+            r"patches\[1\] overlaps patches\[0\]",
+        ),
+        (
+            {"obstacles": ((50, 50, 5),), "waypoints": {"waypoint-1": (52, 51)}},
+            r"waypoint 'waypoint-1' is inside obstacles\[0\]",
+        ),
+        ({"patches": ((98, 50, 3),)}, r"patches\[0\].*not wholly inside"),
+        ({"patches": ((50, 2, 3),)}, r"patches\[0\].*not wholly inside"),
+    ],
+)
+def test_explicit_layouts_are_checked_like_drawn_ones(kw, message):
+    with pytest.raises(ValueError, match=message):
+        ForagingConfig(layout=Layout(station=(10, 10), **kw))
+    # the same objects apart are fine
+    ForagingConfig(layout=Layout(station=(10, 10), patches=((50, 50, 3), (58, 50, 1))))
+
+
+def test_overlapping_bodies_in_a_layout_are_refused():
+    lay = Layout(station=(10, 10), agents={"positions": [(50, 50), (50.6, 50)]})
+    ForagingConfig(n_agents=2, layout=lay)  # points: fine
+    ForagingConfig(n_agents=2, layout=lay, agent_radius=0.3)  # 0.6 apart: touching
+    with pytest.raises(ValueError, match="agent_0 and agent_1 overlap"):
+        ForagingConfig(n_agents=2, layout=lay, agent_radius=0.5)
 
 
 def test_explicit_layout_is_used():
@@ -484,21 +579,22 @@ def test_load_unload_and_rewards():
     assert w.stored[0] == 0
 
 
-def test_patch_under_is_one_with_food_nearest_centre():
+def test_patch_under_is_one_with_food():
     layout = Layout(
         station=(90, 90),
-        patches=((50, 50, 0), (53, 50, 2), (56, 50, 5)),
-        agents={"positions": [(54, 50)]},
+        patches=((50, 50, 0), (58, 50, 2), (70, 50, 5)),
+        agents={"positions": [(51, 50), (57, 50)]},
     )
-    w = ForagingWorld(n_agents=1, layout=layout)
+    w = ForagingWorld(n_agents=2, layout=layout)
     obs = w.reset(0)
-    # inside all three; the first is empty; (53, 50) is the nearest with food
-    assert col(w, obs, "food-below-me")[0] == 2
-    assert col(w, obs, "distance-to(nearest-food)")[0] == pytest.approx(1.0)
-    w.step([LOAD])
-    w.step([LOAD])
+    # agent 0 is in the empty patch: nothing below it, the nearest food is (58, 50)
+    np.testing.assert_array_equal(col(w, obs, "food-below-me"), [0, 2])
+    np.testing.assert_allclose(col(w, obs, "distance-to(nearest-food)"), [7, 1])
+    w.step([LOAD, LOAD])
+    w.step([LOAD, LOAD])
     np.testing.assert_array_equal(w.patch_amounts, [0, 0, 5])
-    assert col(w, w.observe(), "food-below-me")[0] == 5
+    np.testing.assert_array_equal(w.stored, [0, 2])
+    assert col(w, w.observe(), "food-below-me")[1] == 0
 
 
 def test_fair_sharing_of_last_units():
@@ -724,3 +820,174 @@ def test_overrides_are_checked_against_the_given_config():
         ForagingWorld(ForagingConfig(), n_agent=3)
     with pytest.raises(RuntimeError, match="reset"):
         ForagingWorld(n_agents=3).patch_amounts  # noqa: B018
+
+
+# ------------------------------------------------- bodies, sight, crowd senses
+ALL_ON = {
+    "agent_radius": 0.8,
+    "sense_agents": True,
+    "sight_range": 12.0,
+    "crowd_radius": 6.0,
+    "n_obstacles": 2,
+    "n_waypoints": 1,
+    "food_per_patch": 3,
+}
+
+
+def test_parallel_and_aec_api_with_every_option():
+    parallel_api_test(foraging_v0.parallel_env(n_agents=12, **ALL_ON), num_cycles=60)
+    api_test(foraging_v0.env(n_agents=6, **ALL_ON), num_cycles=40)
+
+
+def pair_world(p0, p1, h0=0.0, h1=math.pi, **kw):
+    lay = Layout(
+        station=(10, 10),
+        agents={"positions": [p0, p1], "headings": [h0, h1]},
+    )
+    w = ForagingWorld(n_agents=2, layout=lay, **kw)
+    w.reset(0)
+    return w
+
+
+def test_head_on_bodies_stop_touching_and_symmetrically():
+    # 2.0 apart, radius 0.5, both step 1.0 towards each other: they would meet at
+    # one point; separation leaves them touching, each having yielded equally
+    w = pair_world((49, 50), (51, 50), agent_radius=0.5)
+    w.step([FWD, FWD])
+    p = w.positions.astype(float)
+    assert np.hypot(*(p[0] - p[1])) >= 2 * 0.5 * 0.99
+    assert p[0, 0] - 49 == pytest.approx(51 - p[1, 0], abs=1e-5)  # mirror images
+    assert p[0, 1] == pytest.approx(50) and p[1, 1] == pytest.approx(50)
+    # swapping the indices gives the mirrored result: no index wins
+    w2 = pair_world((51, 50), (49, 50), math.pi, 0.0, agent_radius=0.5)
+    w2.step([FWD, FWD])
+    np.testing.assert_allclose(w2.positions[::-1], w.positions, atol=1e-5)
+
+
+def test_a_mover_pushes_a_resting_body_half_the_overlap():
+    w = pair_world((49, 50), (50.5, 50), h1=0.0, agent_radius=0.5)
+    w.step([FWD, IDLE])  # 0 would end at 50: 0.5 into 1
+    p = w.positions.astype(float)
+    assert np.hypot(*(p[0] - p[1])) == pytest.approx(1.0, rel=2e-3)
+    assert p[0, 0] == pytest.approx(49.75, abs=1e-3)  # both yield 0.25
+    assert p[1, 0] == pytest.approx(50.75, abs=1e-3)
+
+
+def test_points_pass_through_each_other_by_default():
+    w = pair_world((49.5, 50), (50.5, 50))
+    w.step([FWD, FWD])
+    np.testing.assert_allclose(w.positions, [(50.5, 50), (49.5, 50)], atol=1e-5)
+
+
+def test_jam_at_the_station_stays_valid():
+    """Hundreds of bodies all driving at the station's centre: every step ends
+    with no overlap, inside the arena, and the work stays bounded."""
+    n = 400
+    w = ForagingWorld(
+        n_agents=n,
+        arena_size=60.0,
+        agent_radius=0.6,
+        sense_agents=True,
+        n_food_patches=0,
+    )
+    w.reset(3)
+    sx, sy = (float(v) for v in w.station)
+    for _ in range(40):
+        p = w.positions.astype(float)
+        want = np.arctan2(sy - p[:, 1], sx - p[:, 0])
+        err = (want - w.headings + np.pi) % (2 * np.pi) - np.pi
+        act = np.where(err > 0.3, LEFT, np.where(err < -0.3, RIGHT, FWD))
+        w.step(act)
+        p = w.positions.astype(float)
+        d = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+        np.fill_diagonal(d, np.inf)
+        assert d.min() >= 2 * 0.6 * 0.98
+        assert np.all((p >= 0) & (p <= 60))
+    near = np.hypot(p[:, 0] - sx, p[:, 1] - sy)
+    assert np.sum(near < 8) > 50  # they did crowd in
+
+
+def test_bodies_respect_obstacles_and_walls():
+    lay = Layout(
+        station=(10, 10),
+        obstacles=((50, 50, 3),),
+        agents={"positions": [(50, 46.9), (50, 45.7)], "headings": [0.0, math.pi / 2]},
+    )
+    w = ForagingWorld(n_agents=2, layout=lay, agent_radius=0.5)
+    w.reset(0)
+    w.step([IDLE, FWD])  # 1 pushes 0 towards the obstacle: no one enters it
+    p = w.positions.astype(float)
+    assert np.all(np.hypot(p[:, 0] - 50, p[:, 1] - 50) >= 3)
+    assert np.hypot(*(p[0] - p[1])) >= 0.99
+
+
+def test_reset_places_bodies_apart_and_fails_clearly():
+    w = ForagingWorld(n_agents=3000, arena_size=100.0, agent_radius=0.5, n_obstacles=3)
+    w.reset(0)
+    p = w.positions.astype(float)
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(p).query(p, k=2)
+    assert d[:, 1].min() >= 1.0 - 1e-5
+    with pytest.raises(ValueError, match="Cannot place 30000 agents of agent_radius"):
+        ForagingWorld(n_agents=30000, arena_size=100.0, agent_radius=0.5).reset(0)
+
+
+def test_place_refuses_overlapping_bodies():
+    w = pair_world((40, 50), (60, 50), agent_radius=1.0)
+    with pytest.raises(
+        ValueError,
+        match="agent_1 and agent_0 would overlap|agent_0 and agent_1 would overlap",
+    ):
+        w.place(1, position=(41, 50))
+    w.place(1, position=(42.5, 50))
+    w.place([0, 1], position=[(20, 20), (20, 23)])
+
+
+def test_limited_sight_food():
+    lay = Layout(
+        station=(10, 10),
+        patches=((80, 50, 3),),
+        agents={"positions": [(50, 50), (70, 50)], "headings": [0.0, 0.0]},
+    )
+    w = ForagingWorld(n_agents=2, layout=lay, sight_range=20.0)
+    obs = w.reset(0)
+    np.testing.assert_array_equal(col(w, obs, "food-in-sight"), [0, 1])
+    d = col(w, obs, "distance-to(nearest-food)")
+    assert d[0] == np.float32(w.no_food_distance) and d[1] == pytest.approx(10)
+    assert col(w, obs, "angle-to(nearest-food)")[0] == 0.0
+    assert obs.shape[1] == 13
+
+
+def test_crowd_columns():
+    pos = [(50, 50), (53, 54), (50, 46), (90, 90), (80, 80)]
+    lay = Layout(station=(10, 10), agents={"positions": pos, "headings": [0.0] * 5})
+    w = ForagingWorld(n_agents=5, layout=lay, sense_agents=True, crowd_radius=5.0)
+    obs = w.reset(0)
+    np.testing.assert_array_equal(col(w, obs, "agents-near-me"), [2, 1, 1, 0, 0])
+    # agent 0's crowd: the centroid of (53, 54) and (50, 46) = (51.5, 50)
+    assert col(w, obs, "distance-to(crowd)")[0] == pytest.approx(1.5)
+    assert col(w, obs, "angle-to(crowd)")[0] == pytest.approx(0.0, abs=1e-6)
+    far = np.float32(w.no_food_distance)
+    assert col(w, obs, "distance-to(crowd)")[3] == far
+    assert col(w, obs, "angle-to(crowd)")[3] == 0.0
+    # nearest agent of 3 is 4 (unlimited sight); within sight 10 it is no one
+    assert col(w, obs, "distance-to(nearest-agent)")[3] == pytest.approx(
+        math.hypot(10, 10)
+    )
+    w = ForagingWorld(n_agents=5, layout=lay, sense_agents=True, sight_range=10.0)
+    obs = w.reset(0)
+    assert col(w, obs, "distance-to(nearest-agent)")[3] == far
+    assert col(w, obs, "agents-near-me")[0] == 2
+
+
+def test_target_positions_match_the_columns():
+    w = ForagingWorld(n_agents=40, arena_size=50.0, sense_agents=True, sight_range=8.0)
+    obs = w.reset(2)
+    for target in ("station", "nearest-food", "nearest-agent", "crowd"):
+        xy, ok = w.target_positions(target)
+        d, a = w.relative(xy, ok)
+        np.testing.assert_allclose(d, col(w, obs, f"distance-to({target})"), rtol=1e-5)
+        np.testing.assert_allclose(a, col(w, obs, f"angle-to({target})"), atol=1e-4)
+    with pytest.raises(ValueError, match="Unknown target 'nowhere'"):
+        w.target_positions("nowhere")

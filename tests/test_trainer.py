@@ -10,8 +10,9 @@ from PIL import Image
 
 from hfa_marl import TrainingSession, load_library
 from hfa_marl.cli import main as cli_main
-from hfa_marl.envs.demonstrators import GoTo, Harvest
-from hfa_marl.envs.trainer import CONTROL_KEYS, Trainer, lesson, main
+from hfa_marl.envs.lessons import lesson
+from hfa_marl.envs.scripted import GoTo, Harvest
+from hfa_marl.envs.trainer import CONTROL_KEYS, Trainer, main
 from hfa_marl.envs.world import ForagingWorld
 from hfa_marl.errors import HFAError
 
@@ -24,7 +25,7 @@ def key(trainer: Trainer, k: str) -> None:
 
 def click(trainer: Trainer, x: float, y: float, button: int = 1) -> None:
     canvas = trainer.fig.canvas
-    px, py = trainer.ax_world.transData.transform((x, y))
+    px, py = trainer.view.ax_world.transData.transform((x, y))
     event = MouseEvent("button_press_event", canvas, px, py, button=button)
     canvas.callbacks.process("button_press_event", event)
 
@@ -37,7 +38,7 @@ def drive(trainer: Trainer, person, episodes: int, limit: int = 2000) -> int:
     ticks = 0
     while trainer.session.episode < start + episodes and ticks < limit:
         s = trainer.session
-        row = dict(zip(trainer.world.columns, trainer._obs[0].tolist(), strict=True))
+        row = dict(zip(trainer.world.columns, trainer.obs[0].tolist(), strict=True))
         want = person.want(row, s.current, s.child_done)
         if s.tick > 0 and want != s.current and not trainer.keyboard.pending:
             key(trainer, keys[want])
@@ -63,20 +64,20 @@ def test_key_map_shows_every_state_and_control(go_to):
         "3": "forward",
         "4": "done",
     }
-    text = go_to._keys_text.get_text()
+    text = go_to.view.keys_text.get_text()
     for k, state in go_to.keys.items():
         assert f"{k}     {state}" in text
     assert all(k in text for k in CONTROL_KEYS)
     assert go_to.mode == "demonstrating"
-    assert "DEMONSTRATING" in go_to._mode_text.get_text()
+    assert "DEMONSTRATING" in go_to.view.mode_text.get_text()
 
 
 def test_state_keys_record_examples_with_the_right_states(go_to):
     s = go_to.session
-    report_before = go_to._report_text.get_text()
+    report_before = go_to.view.report_text.get_text()
     go_to.tick()  # start costs the first tick
     key(go_to, "3")
-    assert "forward" in go_to._status_text.get_text()  # queued, shown
+    assert "forward" in go_to.view.status_text.get_text()  # queued, shown
     go_to.tick()
     assert s.current == "forward"
     key(go_to, "1")
@@ -88,11 +89,11 @@ def test_state_keys_record_examples_with_the_right_states(go_to):
         ("forward", "rotate-left", False),
         ("rotate-left", "rotate-left", True),
     ]
-    assert "state     rotate-left" in go_to._status_text.get_text()
-    report = go_to._report_text.get_text()
+    assert "state     rotate-left" in go_to.view.status_text.get_text()
+    report = go_to.view.report_text.get_text()
     assert report != report_before and report == str(s.report())
     assert "4 examples" in report
-    widths = [b.get_width() for b in go_to._bars]
+    widths = [b.get_width() for b in go_to.view.bars]
     assert widths == [1, 1, 0, 2]  # start, rotate-left, rotate-right, forward
 
 
@@ -100,7 +101,7 @@ def test_pause_stops_ticking_and_n_steps(go_to):
     world, s = go_to.world, go_to.session
     go_to.tick()
     key(go_to, " ")  # the space bar, as backends name it
-    assert go_to.mode == "paused" and "PAUSED" in go_to._mode_text.get_text()
+    assert go_to.mode == "paused" and "PAUSED" in go_to.view.mode_text.get_text()
     t = (world.t, s.tick)
     assert go_to.tick() is False and (world.t, s.tick) == t
     key(go_to, "n")
@@ -119,8 +120,8 @@ def test_e_ends_the_episode_and_replaces_the_agent(go_to):
     assert s.episode == 1 and s.tick == 0 and go_to.world.t == 0
     assert s.current == "start" and not go_to.keyboard.pending
     assert not np.allclose(go_to.world.positions[0], before)
-    assert "agent re-placed" in go_to._message_text.get_text()
-    assert len(go_to._trail) == 1
+    assert "agent re-placed" in go_to.view.message_text.get_text()
+    assert len(go_to.view.trail) == 1
 
 
 def test_done_ends_the_episode_by_itself(go_to):
@@ -171,7 +172,7 @@ def test_t_trains_then_keys_correct_unlearn_and_u_undoes(go_to, tmp_path):
 
     key(go_to, "t")
     assert go_to.mode == "autonomous" and s.learned is not None
-    assert "AUTONOMOUS" in go_to._mode_text.get_text()
+    assert "AUTONOMOUS" in go_to.view.mode_text.get_text()
     for _ in range(60):  # the HFA sits at x in forward; the trainer keeps saying so
         go_to.place(position=x, heading=0.0)
         key(go_to, "3")
@@ -187,10 +188,10 @@ def test_t_trains_then_keys_correct_unlearn_and_u_undoes(go_to, tmp_path):
         "noise",
     )
     assert bad[0].id in {e.id for e in c.removed}
-    message = go_to._message_text.get_text()
+    message = go_to.view.message_text.get_text()
     assert "noise" in message and str(bad[0].id) in message
-    assert "1 corrections" in go_to._report_text.get_text()
-    assert "removed" in go_to.ax_counts.get_title()
+    assert "1 corrections" in go_to.view.report_text.get_text()
+    assert "removed" in go_to.view.ax_counts.get_title()
 
     key(go_to, "u")
     assert s.removed == [] and "restored" in go_to.message
@@ -224,7 +225,7 @@ def test_harvest_on_the_shipped_go_to_and_saved_with_it(shipped, tmp_path):
     out = tmp_path / "lib"
     t = Trainer.from_lesson(lesson("harvest", shipped), out=out, seed=0)
     assert t.keys == {"1": "go-to", "2": "load-food", "3": "done"}
-    assert "go-to(A=nearest-food)" in t._keys_text.get_text()
+    assert "go-to(A=nearest-food)" in t.view.keys_text.get_text()
     paths = set()
     ticks = 0
     while t.session.episode < 2 and ticks < 2000:
@@ -235,7 +236,7 @@ def test_harvest_on_the_shipped_go_to_and_saved_with_it(shipped, tmp_path):
     key(t, "s")
     assert sorted(load_library(out)) == ["go-to", "harvest"]
     assert load_library(out)["go-to"] == shipped["go-to"]
-    assert f"saved to  {out}" in t._status_text.get_text()
+    assert f"saved to  {out}" in t.view.status_text.get_text()
 
 
 def test_the_window_renders_to_a_real_image(go_to, tmp_path):
@@ -246,7 +247,7 @@ def test_the_window_renders_to_a_real_image(go_to, tmp_path):
     png = tmp_path / "trainer.png"
     go_to.fig.savefig(png)
     image = np.asarray(Image.open(png).convert("RGB"))
-    assert image.shape == (800, 1400, 3)
+    assert image.shape == (760, 1280, 3)  # fits a 1280 x 800 screen
     assert image.std() > 20  # drawn, not blank
 
 
@@ -302,7 +303,7 @@ def test_main_headless_runs_a_script_saves_and_resumes(tmp_path, capsys):
     script = ["", "3", "", "1", "", "3", "s"]
     assert main("go-to", out=out, show=False, script=script, snapshot=snap) == 0
     assert "go-to" in load_library(out)
-    assert Image.open(snap).size == (1400, 800)
+    assert Image.open(snap).size == (1280, 760)
     log = out / "logs" / "interactive" / "go-to.jsonl"
     assert log.exists()
     line = capsys.readouterr().out.strip().splitlines()[-1]
@@ -352,16 +353,189 @@ def test_the_window_path_blits_the_moving_parts_and_closes(tmp_path):
     handlers = [ref() for ref in canvas.callbacks.callbacks["key_press_event"].values()]
     assert key_press_handler not in handlers  # s would open a save dialog, q close
     assert t._on_key in handlers
-    assert t._bg is not None  # the first draw saved the background
-    bg = t._bg
+    assert t.view.background is not None  # the first draw saved the background
+    bg = t.view.background
     t.tick()
-    assert t._bg is bg  # nothing but the agent moved: blitted
+    assert t.view.background is bg  # nothing but the agent moved: blitted
     key(t, "3")
-    assert t._bg is not bg  # a panel changed: drawn in full
+    assert t.view.background is not bg  # a panel changed: drawn in full
     png = t.snapshot(tmp_path / "window.png")
     image = np.asarray(Image.open(png).convert("RGB")).astype(int)
-    x, y = t.ax_world.transData.transform(t.world.positions[0])
+    x, y = t.view.ax_world.transData.transform(t.world.positions[0])
     px, py = round(x), round(image.shape[0] - y)
     assert image[py - 2 : py + 3, px - 2 : px + 3].mean() < 100  # the agent is drawn
     t.run()  # Agg cannot show: returns at once, and quits
     assert not t.running and not plt.fignum_exists(t.fig.number)
+
+
+# ------------------------------------------------------- the group in the trainer
+
+
+def shift_click(trainer: Trainer, x: float, y: float) -> None:
+    canvas = trainer.fig.canvas
+    px, py = trainer.view.ax_world.transData.transform((x, y))
+    event = MouseEvent("button_press_event", canvas, px, py, button=1, key="shift")
+    canvas.callbacks.process("button_press_event", event)
+
+
+@pytest.fixture
+def group(tmp_path) -> Trainer:
+    return Trainer.from_lesson(lesson("disperse"), out=tmp_path / "lib", seed=0)
+
+
+def test_a_click_on_an_agent_demonstrates_it_and_shift_click_places(group):
+    s, world = group.session, group.world
+    assert world.n_agents > 1 and group.agent == 0
+    for k in "13":
+        key(group, k)
+        group.tick()
+    t, episode = world.t, s.episode
+    x, y = map(float, world.positions[3])
+    click(group, x + 0.05, y)
+    assert group.agent == 3 and s.agent == 3 and group.demo.agent == 3
+    assert world.t == t and s.episode == episode + 1  # the world went on
+    assert "agent     3 of" in group.view.status_text.get_text()
+    assert "demonstrating agent 3" in group.message
+    group.tick()
+    assert group.view.trail[0] == tuple(map(float, (x, y)))  # a fresh trail
+    # shift+click on another agent places the demonstrated one there instead
+    ox, oy = map(float, world.positions[5])
+    shift_click(group, ox, oy + 0.2)
+    assert group.agent == 3
+    assert np.allclose(world.positions[3], (ox, oy + 0.2), atol=1e-4)
+    # a click on empty ground places it too
+    click(group, 1.0, 1.0)
+    assert group.agent == 3 and np.allclose(world.positions[3], (1.0, 1.0))
+    # the next episode keeps demonstrating the agent picked
+    key(group, "e")
+    assert s.agent == 3
+
+
+def test_o_cycles_the_others_and_the_panel_shows_it(group):
+    s, world = group.session, group.world
+    assert s.others == "learned"  # the lesson's own
+    assert "others learned" in group.view.status_text.get_text()
+    key(group, "o")  # learned -> none
+    assert s.others is None and group.others is None
+    assert "others none (idle)" in group.view.status_text.get_text()
+    before = world.positions[1:].copy()
+    key(group, "3")
+    for _ in range(3):
+        group.tick()
+    assert np.allclose(world.positions[1:], before)  # they idle
+    key(group, "o")  # none -> mirror: they do what agent 0 does
+    assert s.others == "mirror" and "others mirror" in group.view.status_text.get_text()
+    before = world.positions[1:].copy()
+    group.tick()  # the new episode's start
+    key(group, "3")
+    for _ in range(3):
+        group.tick()
+    assert not np.allclose(world.positions[1:], before)
+    key(group, "o")
+    assert s.others == "learned" and "mirror until t trains" in group.message
+    key(group, "e")  # the mode carries over to the next episodes
+    assert s.others == "learned"
+    assert "o" in CONTROL_KEYS and "o" not in group.keys
+
+
+def test_bodies_and_the_sight_disk_are_drawn(tmp_path):
+    from matplotlib.collections import EllipseCollection
+
+    world = ForagingWorld(n_agents=12, agent_radius=1.5, sight_range=15.0,
+                          sense_agents=True)
+    session = TrainingSession("g", ["rotate-left", "forward"],
+                              ["distance-to(nearest-agent)"])
+    t = Trainer(session, world, out=tmp_path, others="mirror")
+    dots = t.view.drawing._dots
+    assert isinstance(dots, EllipseCollection)
+    assert t.view._sight.get_visible() and t.view._sight.get_radius() == 15.0
+    key(t, "2")
+    t.tick()
+    t.tick()
+    assert np.allclose(dots.get_offsets(), world.positions)
+    assert np.allclose(t.view._sight.center, world.positions[0])
+    png = t.snapshot(tmp_path / "bodies.png")
+    assert Image.open(png).size == (1280, 760)
+    # without bodies or sight: the usual dots, no disk
+    plain = Trainer(TrainingSession("p", ["forward"], ["range-ahead"]),
+                    ForagingWorld(n_agents=3), out=tmp_path)
+    assert not isinstance(plain.view.drawing._dots, EllipseCollection)
+    assert not plain.view._sight.get_visible()
+
+
+_WINDOW_SCRIPT = r"""
+import json, sys
+import matplotlib
+matplotlib.use("TkAgg")
+from hfa_marl.envs.lessons import lesson
+from hfa_marl.envs.trainer import Trainer
+
+t = Trainer.from_lesson(lesson("disperse"), out=sys.argv[1], seed=0, show=True,
+                        interval=20)
+window = t.fig.canvas.manager.window
+widget = t.fig.canvas.get_tk_widget()
+seen = {}
+keys = ["1", "3", "o", "o", "space", "n", "space", "q"]
+
+def press(i=0):
+    if i == len(keys) - 1:
+        window.update_idletasks()
+        seen["size"] = [window.winfo_width(), window.winfo_height()]
+        seen["canvas"] = [widget.winfo_width(), widget.winfo_height()]
+        seen["dpi"] = t.fig.dpi
+        seen["others"] = t.session.others
+        seen["ticks"] = t.session.tick
+    widget.focus_force()
+    widget.event_generate(f"<KeyPress-{keys[i]}>", when="tail")
+    if i + 1 < len(keys):
+        window.after(150, press, i + 1)
+
+window.after(500, press)
+t.run()
+seen["running"] = t.running
+print(json.dumps(seen))
+"""
+
+
+def test_the_trainer_in_a_real_window(tmp_path):
+    """Once in a real X window (Xvfb, TkAgg): keys pressed through Tk reach the
+    trainer, o cycles the others, q closes it; the window fits 1280 x 800."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+    import time
+
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.skip("no Xvfb (apt-get install -y xvfb)")
+    try:
+        import tkinter  # noqa: F401
+    except ImportError:
+        pytest.skip("no tkinter: no interactive matplotlib backend to try")
+    display = f":{90 + os.getpid() % 100}"
+    server = subprocess.Popen([xvfb, display, "-screen", "0", "1280x800x24",
+                               "-nolisten", "tcp"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        sock = f"/tmp/.X11-unix/X{display[1:]}"
+        for _ in range(100):
+            if os.path.exists(sock):
+                break
+            time.sleep(0.05)
+        else:
+            pytest.skip("Xvfb did not start")
+        env = {**os.environ, "DISPLAY": display, "MPLBACKEND": "TkAgg"}
+        run = subprocess.run([sys.executable, "-c", _WINDOW_SCRIPT, str(tmp_path)],
+                             env=env, capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, run.stderr[-2000:]
+        seen = json.loads(run.stdout.strip().splitlines()[-1])
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+    assert seen["running"] is False  # q closed it
+    assert seen["others"] == "mirror"  # learned -> none -> mirror
+    assert seen["ticks"] > 0
+    width, height = seen["size"]
+    assert width <= 1280 and height <= 800, seen

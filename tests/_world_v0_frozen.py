@@ -1,0 +1,777 @@
+"""A frozen copy of envs/world.py before agents met each other (bodies, sight, crowd
+senses, the neighbour grid): tests/test_env_properties.py checks that with default
+parameters the world still gives bit-identical observations and trajectories. Do not
+edit: it is the reference.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from hfa_marl.envs.config import ForagingConfig, Layout, draw_layout
+from hfa_marl.features import FeatureKind
+
+#: The atomic behaviors, in action order (the ``Discrete`` action index).
+ACTIONS = ("forward", "rotate-left", "rotate-right", "load-food", "unload-food", "idle")
+FORWARD, ROTATE_LEFT, ROTATE_RIGHT, LOAD_FOOD, UNLOAD_FOOD, IDLE = range(6)
+
+#: Range-sensor rays: column name and angle relative to the heading (left positive).
+RAYS = (
+    ("range-ahead", 0.0),
+    ("range-ahead-left", math.pi / 4),
+    ("range-ahead-right", -math.pi / 4),
+    ("range-left", math.pi / 2),
+    ("range-right", -math.pi / 2),
+)
+
+PI32 = np.float32(np.pi)  # 3.1415927 (just above pi): the float32 bound of angles
+_TWO_PI32 = np.float32(2 * np.pi)
+_BELOW_PI32 = np.nextafter(PI32, np.float32(0))
+_EPS = 1e-4  # slack of obstacle ray hits, see ForagingWorld._obstacle_rays
+_CAT = FeatureKind.CATEGORICAL.value
+_CON = FeatureKind.CONTINUOUS.value
+_TOR = FeatureKind.TOROIDAL.value
+
+
+def agent_id(i: int) -> str:
+    """The PettingZoo id of agent ``i``."""
+    return f"agent_{i}"
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+class ForagingWorld:
+    """The foraging world for ``config.n_agents`` agents, as arrays.
+
+    Construct with a :class:`ForagingConfig` or its keyword arguments; call
+    :meth:`reset` before :meth:`step`. See ``hfa_marl.envs.foraging_v0`` for the
+    semantics of actions and observation columns.
+    """
+
+    actions: tuple[str, ...] = ACTIONS
+
+    def __init__(self, config: ForagingConfig | None = None, **kwargs: Any) -> None:
+        if config is None:
+            config = ForagingConfig.from_kwargs(**kwargs)
+        elif kwargs:
+            unknown = sorted(set(kwargs) - set(ForagingConfig.parameter_names()))
+            if unknown:
+                raise TypeError(
+                    f"foraging_v0 got unknown parameters {unknown}; known: "
+                    f"{list(ForagingConfig.parameter_names())}"
+                )
+            config = dataclasses.replace(config, **kwargs)  # checks the result
+        self._config = config
+        n = config.n_agents
+        lay = config.layout
+        if lay is not None:
+            self._n_patches = len(lay.patches)
+            self._n_obstacles = len(lay.obstacles)
+            self.waypoint_names: tuple[str, ...] = tuple(lay.waypoints)
+        else:
+            self._n_patches = config.n_food_patches
+            self._n_obstacles = config.n_obstacles
+            self.waypoint_names = tuple(
+                f"waypoint-{k + 1}" for k in range(config.n_waypoints)
+            )
+        size = config.arena_size
+        #: distance-to(nearest-food) when no patch holds food (and
+        #: distance-to(nearest-agent) when there is no other agent).
+        self.no_food_distance = float(np.float32(2.0 * math.sqrt(2.0) * size))
+        self._build_columns()
+        # state
+        self._pos = np.zeros((2, n), dtype=np.float32)
+        self._h = np.zeros(n, dtype=np.float32)
+        self._stored = np.zeros(n, dtype=np.int32)
+        self._rng: np.random.Generator | None = None
+        self._layout: Layout | None = None
+        self._t = 0
+        self._deposited = 0
+        self._regrow_acc = 0.0
+        self._stale = True
+        self._turn_table = np.array(
+            [0.0, config.turn_rate, -config.turn_rate, 0.0, 0.0, 0.0], dtype=np.float32
+        )
+        self._move_table = np.array([config.speed, 0, 0, 0, 0, 0], dtype=np.float32)
+
+    # ----------------------------------------------------------------- columns
+    def _build_columns(self) -> None:
+        cfg = self._config
+        cols: list[tuple[str, str, float, float]] = []
+        far = self.no_food_distance
+        if cfg.layout is not None:
+            max_food = max((p[2] for p in cfg.layout.patches), default=0)
+        else:
+            max_food = cfg.food_per_patch
+
+        def target(name: str) -> None:
+            cols.append((f"distance-to({name})", _CON, 0.0, far))
+            cols.append((f"angle-to({name})", _TOR, -PI32, PI32))
+
+        target("station")
+        cols.append(("inside-station", _CAT, 0.0, 1.0))
+        target("nearest-food")
+        cols.append(("food-below-me", _CON, 0.0, float(max_food)))
+        cols.append(("food-stored-in-me", _CON, 0.0, float(cfg.capacity)))
+        for name in self.waypoint_names:
+            target(name)
+        for name, _ in RAYS:
+            cols.append((name, _CON, 0.0, cfg.sensor_range))
+        if cfg.sense_agents:
+            target("nearest-agent")
+        self.columns: tuple[str, ...] = tuple(c[0] for c in cols)
+        self.column_kinds: tuple[str, ...] = tuple(c[1] for c in cols)
+        self.column_index: Mapping[str, int] = {
+            c: k for k, c in enumerate(self.columns)
+        }
+        self.observation_low = _readonly(
+            np.array([c[2] for c in cols], dtype=np.float32)
+        )
+        self.observation_high = _readonly(
+            np.array([c[3] for c in cols], dtype=np.float32)
+        )
+
+    @property
+    def n_columns(self) -> int:
+        return len(self.columns)
+
+    # ------------------------------------------------------------- properties
+    @property
+    def config(self) -> ForagingConfig:
+        return self._config
+
+    @property
+    def n_agents(self) -> int:
+        return self._config.n_agents
+
+    @property
+    def max_cycles(self) -> int:
+        return self._config.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        self._config = dataclasses.replace(self._config, max_cycles=value)
+
+    @property
+    def t(self) -> int:
+        """Ticks since the last reset."""
+        return self._t
+
+    @property
+    def layout(self) -> Layout:
+        """The layout of the current episode (drawn or given), without agents."""
+        self._require_reset()
+        assert self._layout is not None
+        return self._layout
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(n, 2) float32, read-only: agent positions."""
+        return _readonly(self._pos.T)
+
+    @property
+    def headings(self) -> np.ndarray:
+        """(n,) float32 in [-pi, pi), read-only: 0 is +x, counter-clockwise positive."""
+        return _readonly(self._h)
+
+    @property
+    def stored(self) -> np.ndarray:
+        """(n,) int32, read-only: food units each agent carries."""
+        return _readonly(self._stored)
+
+    @property
+    def patch_centers(self) -> np.ndarray:
+        """(P, 2) float32, read-only."""
+        self._require_reset()
+        return _readonly(self._patch_xy.T)
+
+    @property
+    def patch_amounts(self) -> np.ndarray:
+        """(P,) int64, read-only: food units left in each patch."""
+        self._require_reset()
+        return _readonly(self._amounts)
+
+    @property
+    def initial_patch_amounts(self) -> np.ndarray:
+        self._require_reset()
+        return _readonly(self._amounts0)
+
+    @property
+    def patch_radius(self) -> float:
+        return self._config.patch_radius
+
+    @property
+    def station(self) -> np.ndarray:
+        """(2,) float32: the station's centre."""
+        self._require_reset()
+        return _readonly(self._station)
+
+    @property
+    def station_radius(self) -> float:
+        return self._config.station_radius
+
+    @property
+    def obstacles(self) -> np.ndarray:
+        """(K, 3) float32, read-only: x, y, radius."""
+        self._require_reset()
+        return _readonly(self._obstacles)
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """(W, 2) float32, read-only, in the order of :attr:`waypoint_names`."""
+        self._require_reset()
+        return _readonly(self._waypoints)
+
+    def food_ledger(self) -> dict[str, int]:
+        """Food units ``in_patches``, ``carried`` by agents and ``deposited`` at the
+        station since reset. Their sum never changes while ``regrowth`` is 0 (only
+        :meth:`place` with ``stored=`` adds or removes food)."""
+        self._require_reset()
+        return {
+            "in_patches": int(self._amounts.sum()),
+            "carried": int(self._stored.sum(dtype=np.int64)),
+            "deposited": int(self._deposited),
+        }
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Start an episode; return the first observations (n, d).
+
+        A seed makes a fresh generator; ``seed=None`` continues the current one (or
+        draws one from entropy on the first reset). The layout (unless given) and
+        the agents (unless the layout places them) are drawn from it.
+        """
+        if seed is not None or self._rng is None:
+            self._rng = np.random.default_rng(seed)
+        rng = self._rng
+        cfg = self._config
+        layout = cfg.layout if cfg.layout is not None else draw_layout(cfg, rng)
+        agents = layout.agents
+        if agents is not None:
+            layout = dataclasses.replace(layout, agents=None)
+        self._layout = layout
+        self._station = np.array(layout.station, dtype=np.float32)
+        self._patch_xy = (
+            np.array([p[:2] for p in layout.patches], dtype=np.float32)
+            .reshape(-1, 2)
+            .T.copy()
+        )
+        self._amounts0 = np.array([p[2] for p in layout.patches], dtype=np.int64)
+        self._amounts = self._amounts0.copy()
+        self._obstacles = np.array(layout.obstacles, dtype=np.float32).reshape(-1, 3)
+        self._waypoints = np.array(
+            [layout.waypoints[k] for k in self.waypoint_names], dtype=np.float32
+        ).reshape(-1, 2)
+        n = cfg.n_agents
+        agents = agents or {}
+        if "positions" in agents:
+            self._pos[:] = np.asarray(agents["positions"], dtype=np.float32).T
+        else:
+            self._pos[:] = self._free_positions(n, rng).T
+        if "headings" in agents:
+            self._h[:] = _wrap(np.asarray(agents["headings"], dtype=np.float32))
+        else:
+            self._h[:] = rng.uniform(-np.pi, np.pi, n).astype(np.float32)
+            np.clip(self._h, -PI32, _BELOW_PI32, out=self._h)
+        if "stored" in agents:
+            self._stored[:] = agents["stored"]
+        else:
+            self._stored[:] = 0
+        self._t = 0
+        self._deposited = 0
+        self._regrow_acc = 0.0
+        return self._observe()
+
+    def _free_positions(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        size = self._config.arena_size
+        pos = rng.uniform(0.0, size, size=(n, 2))
+        for _ in range(1000):
+            bad = self._in_obstacle(pos)
+            if not bad.any():
+                return pos
+            pos[bad] = rng.uniform(0.0, size, size=(int(bad.sum()), 2))
+        raise ValueError(  # pragma: no cover - obstacles never cover the arena
+            "Cannot place agents outside the obstacles: lower n_obstacles."
+        )
+
+    def _in_obstacle(self, pos: np.ndarray) -> np.ndarray:
+        """(k,) bool for (k, 2) float64 positions: strictly inside some obstacle."""
+        bad = np.zeros(len(pos), dtype=bool)
+        for ox, oy, r in self._obstacles.astype(np.float64):
+            bad |= (pos[:, 0] - ox) ** 2 + (pos[:, 1] - oy) ** 2 < r * r
+        return bad
+
+    def _require_reset(self) -> None:
+        if self._layout is None:
+            raise RuntimeError("ForagingWorld: call reset() before using the world.")
+
+    # ------------------------------------------------------------------ place
+    def place(
+        self,
+        i: int | np.ndarray | list[int],
+        *,
+        position: Any = None,
+        heading: Any = None,
+        stored: Any = None,
+    ) -> None:
+        """Put agent(s) ``i`` into a situation: a position (x, y), a heading (radians,
+        wrapped into [-pi, pi)) and/or a stored amount (an int in [0, capacity]).
+
+        ``i`` is an index or an array of indices; values broadcast against it (one
+        position (2,) for all, or (k, 2) one each). The next :meth:`observe` or
+        :meth:`step` sees the new state. ``stored=`` changes the world's food total.
+        """
+        self._require_reset()
+        n = self.n_agents
+        idx = np.atleast_1d(np.asarray(i))
+        if idx.dtype.kind not in "iu" or idx.ndim != 1:
+            raise ValueError(
+                f"place: agent index must be an int or 1-D ints. Got {i!r}."
+            )
+        out = (idx < 0) | (idx >= n)
+        if out.any():
+            raise ValueError(
+                f"place: agent index {idx[out][0]} is out of range for {n} agents."
+            )
+        k = len(idx)
+        if position is not None:
+            pos = np.broadcast_to(np.asarray(position, dtype=np.float64), (k, 2))
+            size = self._config.arena_size
+            bad = ~np.all(np.isfinite(pos) & (pos >= 0) & (pos <= size), axis=1)
+            if bad.any():
+                j = int(np.flatnonzero(bad)[0])
+                raise ValueError(
+                    f"place: position {tuple(pos[j])} of {agent_id(int(idx[j]))} is "
+                    f"outside the arena [0, {size:g}]^2."
+                )
+            bad = self._in_obstacle(pos)
+            if bad.any():
+                j = int(np.flatnonzero(bad)[0])
+                raise ValueError(
+                    f"place: position {tuple(pos[j])} of {agent_id(int(idx[j]))} is "
+                    "inside an obstacle."
+                )
+        if heading is not None:
+            hd = np.broadcast_to(np.asarray(heading, dtype=np.float64), (k,))
+            if not np.all(np.isfinite(hd)):
+                raise ValueError(f"place: heading must be finite. Got {heading!r}.")
+        if stored is not None:
+            st = np.broadcast_to(np.asarray(stored), (k,))
+            cap = self._config.capacity
+            if (
+                st.dtype.kind not in "iuf"
+                or np.any(st != np.round(st))
+                or np.any(st < 0)
+                or np.any(st > cap)
+            ):
+                raise ValueError(
+                    f"place: stored must be ints in [0, capacity={cap}]. "
+                    f"Got {stored!r}."
+                )
+        if position is not None:
+            self._pos[:, idx] = pos.T
+        if heading is not None:
+            self._h[idx] = _wrap(hd)
+        if stored is not None:
+            self._stored[idx] = st
+        self._stale = True
+
+    # ---------------------------------------------------------------- observe
+    def observe(self) -> np.ndarray:
+        """Observations (n, d) float32 for the current state."""
+        self._require_reset()
+        return self._observe()
+
+    def _observe(self) -> np.ndarray:
+        cfg = self._config
+        n = cfg.n_agents
+        x, y = self._pos
+        buf = np.empty((self.n_columns, n), dtype=np.float32)
+        c = np.cos(self._h)
+        s = np.sin(self._h)
+        self._cos, self._sin = c, s
+        sx, sy = self._station
+        dist = _target(sx, sy, x, y, c, s, buf[0], buf[1])
+        self._inside = dist <= np.float32(cfg.station_radius)
+        buf[2] = self._inside
+        self._food_columns(x, y, c, s, buf[3], buf[4], buf[5])
+        buf[6] = self._stored
+        row = 7
+        for wx, wy in self._waypoints:
+            _target(wx, wy, x, y, c, s, buf[row], buf[row + 1])
+            row += 2
+        self._ray_columns(x, y, c, s, buf[row : row + len(RAYS)])
+        row += len(RAYS)
+        if cfg.sense_agents:
+            self._agent_columns(x, y, c, s, buf[row], buf[row + 1])
+        self._stale = False
+        return buf.T
+
+    def _food_columns(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        c: np.ndarray,
+        s: np.ndarray,
+        dist: np.ndarray,
+        ang: np.ndarray,
+        below: np.ndarray,
+    ) -> None:
+        """Nearest patch with food: distance and angle to its centre; its amount if
+        the agent is inside it. Caches ``_near`` (patch index) and ``_under``."""
+        n = len(x)
+        active = np.flatnonzero(self._amounts > 0)
+        if active.size == 0:
+            dist.fill(self.no_food_distance)
+            ang.fill(0.0)
+            below.fill(0.0)
+            self._near = np.zeros(n, dtype=np.intp)
+            self._under = np.zeros(n, dtype=bool)
+            return
+        px, py = self._patch_xy
+        best = np.empty(n, dtype=np.float32)
+        near_f = np.full(n, active[0], dtype=np.float32)  # float32: SIMD-fast blends
+        d2 = np.empty(n, dtype=np.float32)
+        tmp = np.empty(n, dtype=np.float32)
+        for k, p in enumerate(active):
+            np.subtract(x, px[p], out=d2)
+            np.multiply(d2, d2, out=d2)
+            np.subtract(y, py[p], out=tmp)
+            np.multiply(tmp, tmp, out=tmp)
+            np.add(d2, tmp, out=d2)
+            if k == 0:
+                best, d2 = d2, best
+                continue
+            # near_f += (d2 < best) * (p - near_f), in place
+            np.subtract(np.float32(p), near_f, out=tmp)
+            tmp *= d2 < best
+            near_f += tmp
+            np.minimum(best, d2, out=best)
+        near = near_f.astype(np.intp)
+        self._near = near
+        r = np.float32(self._config.patch_radius)
+        self._under = best <= r * r
+        np.multiply(self._amounts.astype(np.float32).take(near), self._under, out=below)
+        _target(px.take(near), py.take(near), x, y, c, s, dist, ang)
+
+    def _ray_columns(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        c: np.ndarray,
+        s: np.ndarray,
+        out: np.ndarray,
+    ) -> None:
+        """Distance along each ray to the first wall or obstacle, capped at
+        ``sensor_range``."""
+        half = np.float32(self._config.arena_size / 2)
+        cap = np.float32(self._config.sensor_range)
+        hx = half - x
+        hy = half - y
+        r2 = np.float32(math.sqrt(0.5))
+        tx = np.empty_like(x)
+        ty = np.empty_like(x)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for k, (_, angle) in enumerate(RAYS):
+                if angle == 0.0:
+                    ux, uy = c, s
+                elif angle == math.pi / 2:
+                    ux, uy = -s, c
+                elif angle == -math.pi / 2:
+                    ux, uy = s, -c
+                elif angle > 0:
+                    ux, uy = (c - s) * r2, (s + c) * r2
+                else:
+                    ux, uy = (c + s) * r2, (s - c) * r2
+                # distance to the wall the ray points at, per axis:
+                # ((L/2) sign(u) + (L/2 - x)) / u ; nan/inf when parallel -> fmin skips
+                np.copysign(half, ux, out=tx)
+                tx += hx
+                tx /= ux
+                np.copysign(half, uy, out=ty)
+                ty += hy
+                ty /= uy
+                o = out[k]
+                np.fmin(tx, ty, out=o)
+                np.fmin(o, cap, out=o)
+            if self._n_obstacles:
+                self._obstacle_rays(x, y, c, s, out)
+
+    def _obstacle_rays(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        c: np.ndarray,
+        s: np.ndarray,
+        out: np.ndarray,
+    ) -> None:
+        """Shorten the rays in ``out`` to the first obstacle they hit.
+
+        Per obstacle, its centre in the agent's frame is (lx, ly); a ray of direction
+        u hits at t = b - sqrt(r^2 - e^2), with b and e the centre's components along
+        and across u. For the five rays these share terms (left and right have the
+        same e^2; the diagonals' b and e swap). Since agents are outside obstacles,
+        t >= 0 exactly for hits ahead; t < 0 (behind) and nan (miss) are dropped by
+        keeping the largest 1/t, seeded with 1/sensor_range. (t is shifted by a tiny
+        eps so an agent touching an obstacle reads 0, not a rounding-negative miss.)
+        """
+        r2 = np.float32(math.sqrt(0.5))
+        eps = np.float32(_EPS)
+        inv = np.full(
+            (len(RAYS), len(x)), np.float32(1.0 / (self._config.sensor_range + _EPS))
+        )
+        lx = np.empty_like(x)
+        ly = np.empty_like(x)
+        t = np.empty_like(x)
+        for ox, oy, r in self._obstacles:
+            rr = r * r
+            dx = ox - x
+            dy = oy - y
+            np.multiply(dx, c, out=lx)
+            np.multiply(dy, s, out=t)
+            lx += t
+            np.multiply(dy, c, out=ly)
+            dx *= s
+            ly -= dx
+            u = lx + ly
+            u *= r2  # along ahead-left, across ahead-right
+            v = lx - ly
+            v *= r2  # along ahead-right, across ahead-left (sign irrelevant)
+            # (b, e^2) per ray, in RAYS order
+            sq_a = np.subtract(rr, ly * ly)
+            sq_lr = np.subtract(rr, lx * lx)
+            sq_al = np.subtract(rr, v * v)
+            sq_ar = np.subtract(rr, u * u)
+            for arr in (sq_a, sq_lr, sq_al, sq_ar):
+                np.sqrt(arr, out=arr)  # nan where the line misses the disk
+            for k, b, sq, sign in (
+                (0, lx, sq_a, 1),
+                (1, u, sq_al, 1),
+                (2, v, sq_ar, 1),
+                (3, ly, sq_lr, 1),
+                (4, ly, sq_lr, -1),
+            ):
+                if sign > 0:
+                    np.subtract(b, sq, out=t)
+                else:
+                    np.add(b, sq, out=t)
+                    np.negative(t, out=t)  # b = -ly for the right ray
+                t += eps
+                np.divide(1.0, t, out=t)
+                np.fmax(inv[k], t, out=inv[k])
+        np.divide(1.0, inv, out=inv)
+        inv -= eps
+        np.maximum(inv, 0, out=inv)
+        np.fmin(out, inv, out=out)
+
+    def _agent_columns(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        c: np.ndarray,
+        s: np.ndarray,
+        dist: np.ndarray,
+        ang: np.ndarray,
+    ) -> None:
+        n = len(x)
+        if n < 2:
+            dist.fill(self.no_food_distance)
+            ang.fill(0.0)
+            return
+        from scipy.spatial import cKDTree
+
+        pts = self._pos.T.astype(np.float64)
+        tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
+        _, j = tree.query(pts, k=2)
+        me = np.arange(n)
+        other = np.where(j[:, 0] == me, j[:, 1], j[:, 0])
+        _target(x.take(other), y.take(other), x, y, c, s, dist, ang)
+
+    # ------------------------------------------------------------------- step
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Advance one tick with one action per agent.
+
+        Returns ``(obs (n, d) float32, rewards (n,) float32, terminations (n,) bool,
+        truncations (n,) bool)``. Rewards are the food units each agent unloaded at
+        the station this tick. No agent ever terminates; all truncate together when
+        ``t`` reaches ``max_cycles`` (stepping on is allowed and keeps them truncated).
+        """
+        self._require_reset()
+        a = self._check_actions(actions)
+        if self._stale:
+            self._observe()  # refresh the caches the step reads
+        cfg = self._config
+        n = cfg.n_agents
+        x, y = self._pos
+        # rotate
+        h = self._h
+        h += self._turn_table.take(a)
+        h -= (h >= PI32) * _TWO_PI32
+        h += (h < -PI32) * _TWO_PI32
+        np.clip(h, -PI32, _BELOW_PI32, out=h)
+        # move forward (headings of movers did not change: cached cos/sin apply)
+        mv = self._move_table.take(a)
+        size = np.float32(cfg.arena_size)
+        nx = self._cos * mv
+        nx += x
+        np.clip(nx, 0, size, out=nx)
+        ny = self._sin * mv
+        ny += y
+        np.clip(ny, 0, size, out=ny)
+        if self._n_obstacles:
+            blocked = np.zeros(n, dtype=bool)
+            d = np.empty(n, dtype=np.float32)
+            t = np.empty(n, dtype=np.float32)
+            for ox, oy, r in self._obstacles:
+                np.subtract(nx, ox, out=d)
+                d *= d
+                np.subtract(ny, oy, out=t)
+                t *= t
+                d += t
+                blocked |= d < r * r
+            stay = np.flatnonzero(blocked)
+            nx[stay] = x[stay]
+            ny[stay] = y[stay]
+        x[:] = nx
+        y[:] = ny
+        # load: the patch under the agent, if it has food and the agent has room
+        stored = self._stored
+        loaders = np.flatnonzero(
+            (a == LOAD_FOOD) & self._under & (stored < cfg.capacity)
+        )
+        if loaders.size:
+            self._load(loaders)
+        # unload inside the station
+        unloaded = stored * ((a == UNLOAD_FOOD) & self._inside)
+        stored -= unloaded
+        self._deposited += int(unloaded.sum(dtype=np.int64))
+        rewards = unloaded.astype(np.float32)
+        # regrowth
+        if cfg.regrowth > 0:
+            self._regrow_acc += cfg.regrowth
+            units = math.floor(self._regrow_acc)
+            if units:
+                self._regrow_acc -= units
+                np.minimum(self._amounts + units, self._amounts0, out=self._amounts)
+        self._t += 1
+        obs = self._observe()
+        terminations = np.zeros(n, dtype=bool)
+        truncations = np.full(n, self._t >= cfg.max_cycles, dtype=bool)
+        return obs, rewards, terminations, truncations
+
+    def _load(self, loaders: np.ndarray) -> None:
+        """Grant one unit to each loader; where a patch has fewer units than loaders,
+        the units go to the loaders ranked first by a random priority drawn from the
+        world's generator."""
+        amounts = self._amounts
+        n_p = len(amounts)
+        patch = self._near.take(loaders)
+        demand = np.bincount(patch, minlength=n_p)
+        contested = demand > amounts
+        if contested.any():
+            in_c = contested.take(patch)
+            c_idx = loaders[in_c]
+            c_patch = patch[in_c]
+            # sort by patch, then by a random priority (exact int64 keys)
+            key = c_patch.astype(np.int64) << 32
+            key |= self._rng.integers(0, 1 << 32, size=c_idx.size, dtype=np.int64)
+            order = np.argsort(key)
+            c_patch = c_patch[order]
+            counts = np.bincount(c_patch, minlength=n_p)
+            starts = np.cumsum(counts) - counts
+            rank = np.arange(c_idx.size) - starts.take(c_patch)
+            won = c_idx[order][rank < amounts.take(c_patch)]
+            loaders = np.concatenate([loaders[~in_c], won])
+            patch = self._near.take(loaders)
+            demand = np.bincount(patch, minlength=n_p)
+        self._stored[loaders] += 1
+        amounts -= demand
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        n = self.n_agents
+        a = np.asarray(actions)
+        if a.shape != (n,):
+            raise ValueError(
+                f"actions must have shape ({n},), one per agent. Got shape {a.shape}."
+            )
+        kind = a.dtype.kind
+        if kind in "iub":
+            if kind == "b":
+                a = a.astype(np.intp)
+            bad = None
+            if n and (a.min() < 0 or a.max() >= len(ACTIONS)):
+                bad = (a < 0) | (a >= len(ACTIONS))
+        elif kind == "f":
+            with np.errstate(invalid="ignore"):
+                ok = (a >= 0) & (a < len(ACTIONS)) & (a == np.floor(a))
+            bad = None if ok.all() else ~ok
+        else:
+            bad = np.ones(n, dtype=bool)
+            for k, v in enumerate(a.tolist()):
+                if isinstance(v, int | np.integer) and 0 <= v < len(ACTIONS):
+                    bad[k] = False
+            if not bad.any():
+                bad = None
+        if bad is not None:
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(invalid_action_message(agent_id(k), a[k]))
+        return a.astype(np.intp, copy=False)
+
+
+def invalid_action_message(agent: str, value: Any) -> str:
+    if isinstance(value, np.generic):
+        value = value.item()
+    names = ", ".join(f"{k}={name}" for k, name in enumerate(ACTIONS))
+    return (
+        f"{agent}: action {value!r} is not in Discrete({len(ACTIONS)}); "
+        f"valid actions: {names}."
+    )
+
+
+def _wrap(h: np.ndarray) -> np.ndarray:
+    """Headings into [-pi, pi) as float32."""
+    h = np.asarray(
+        np.mod(np.asarray(h, np.float64) + np.pi, 2 * np.pi) - np.pi, np.float32
+    )
+    return np.clip(h, -PI32, _BELOW_PI32)
+
+
+def _target(
+    tx: Any,
+    ty: Any,
+    x: np.ndarray,
+    y: np.ndarray,
+    c: np.ndarray,
+    s: np.ndarray,
+    dist: np.ndarray,
+    ang: np.ndarray,
+) -> np.ndarray:
+    """Write the distance to (tx, ty) and its angle relative to the heading (in
+    [-pi, pi), left positive) into ``dist`` and ``ang``; return ``dist``."""
+    dx = np.subtract(tx, x, dtype=np.float32)
+    dy = np.subtract(ty, y, dtype=np.float32)
+    np.multiply(dx, dx, out=dist)
+    lx = dy * dy
+    dist += lx
+    np.sqrt(dist, out=dist)
+    # the target in the agent's frame: rotate (dx, dy) by -heading
+    np.multiply(dx, c, out=lx)
+    ly = dy * s
+    lx += ly
+    np.multiply(dy, c, out=ly)
+    dx *= s
+    ly -= dx
+    np.arctan2(ly, lx, out=ang)
+    np.putmask(ang, ang >= PI32, -PI32)  # atan2 gives +pi for (+0, x<0): use -pi
+    return dist
