@@ -10,10 +10,18 @@ from __future__ import annotations
 
 from typing import Any
 
-from hfa_marl.analysis.evaluate import BASELINES, HAND_CODED, RANDOM, Episode, evaluate
+from hfa_marl.analysis.evaluate import (
+    BASELINES,
+    HAND_CODED,
+    RANDOM,
+    Episode,
+    EvaluationError,
+    evaluate,
+)
 from hfa_marl.analysis.records import (
     RecordsError,
     format_table,
+    incomplete_reason,
     load_records,
     save_records,
     summarize,
@@ -36,9 +44,11 @@ __all__ = [
     "HAND_CODED",
     "RANDOM",
     "Episode",
+    "EvaluationError",
     "RecordsError",
     "evaluate",
     "format_table",
+    "incomplete_reason",
     "load_records",
     "run_demo",
     "save_records",

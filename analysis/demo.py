@@ -24,7 +24,7 @@ import numpy as np
 from hfa_marl.display import to_dot, to_text
 from hfa_marl.model import Tree
 
-__all__ = ["DemoResult", "run_demo"]
+__all__ = ["DemoResult", "clear_logs", "run_demo"]
 
 
 @dataclass
@@ -73,7 +73,7 @@ def run_demo(
 ) -> DemoResult:
     """Run the demo into ``out``. ``trainer`` is
     ``train_forage_hierarchy(seed, progress=..., log_dir=...) -> Library`` (default:
-    the scripted curriculum of :mod:`hfa_marl.envs.demonstrators`)."""
+    the scripted curriculum of :mod:`hfa_marl.envs.lessons`)."""
     from hfa_marl.analysis.evaluate import default_executor, evaluate
     from hfa_marl.analysis.plots import (
         RunRecord,
@@ -97,7 +97,7 @@ def run_demo(
     # the run shows foraging rather than a crowd stranded on an empty arena
     env = {"food_per_patch": max(20, 2 * agents)}
     if trainer is None:
-        from hfa_marl.envs.demonstrators import train_forage_hierarchy as trainer
+        from hfa_marl.envs.lessons import train_forage_hierarchy as trainer
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     res = DemoResult(out)
@@ -120,7 +120,7 @@ def run_demo(
         bar.set_postfix_str(message)
 
     # a session resumes from an existing log: start the scripted ones afresh
-    _clear_logs(out / "logs")
+    clear_logs(out / "logs")
     try:
         lib = trainer(seed, progress=tick, log_dir=out / "logs")
     finally:
@@ -209,7 +209,7 @@ def run_demo(
     return res
 
 
-def _clear_logs(folder: Path) -> None:
+def clear_logs(folder: Path) -> None:
     """Remove the demonstration logs of an earlier run (``*.jsonl``)."""
     if folder.is_dir():
         for log in folder.glob("*.jsonl"):

@@ -17,11 +17,13 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from hfa_marl._jsonform import MAX_INT_DIGITS, loads, read_regular
 from hfa_marl.errors import HFAError
 
 __all__ = [
     "RecordsError",
     "format_table",
+    "incomplete_reason",
     "load_records",
     "save_records",
     "summarize",
@@ -51,14 +53,22 @@ def _columns(records: Sequence[Mapping[str, Any]]) -> list[str]:
     return list(cols)
 
 
-def save_records(records: Iterable[Mapping[str, Any]], path: str | Path) -> Path:
-    """Write records to ``path`` (``.csv`` or ``.json``, by suffix), atomically."""
+def save_records(records: Iterable[Mapping[str, Any]], path: str | Path, *,
+                 incomplete: str | None = None) -> Path:
+    """Write records to ``path`` (``.csv`` or ``.json``, by suffix), atomically.
+
+    ``incomplete``: why the run stopped early; the file is then marked as holding
+    only part of the run (JSON: ``{"incomplete": true, "error": ..., "records":
+    [...]}``; CSV: a first line ``# incomplete: ...``). :func:`load_records` reads
+    both, and :func:`incomplete_reason` tells whether a file is marked."""
     path = Path(path)
     fmt = _format(path)
     rows = [dict(r) for r in records]
     if fmt == ".json":
+        body: Any = rows if incomplete is None else {
+            "incomplete": True, "error": incomplete, "records": rows}
         try:
-            text = json.dumps(rows, indent=1, allow_nan=False, default=_default) + "\n"
+            text = json.dumps(body, indent=1, allow_nan=False, default=_default) + "\n"
         except (ValueError, TypeError) as err:
             raise RecordsError(f"{path}: records cannot be written as JSON: {err}") \
                 from None
@@ -69,6 +79,8 @@ def save_records(records: Iterable[Mapping[str, Any]], path: str | Path) -> Path
         for r in rows:
             writer.writerow({k: "" if v is None else v for k, v in r.items()})
         text = buf.getvalue()
+        if incomplete is not None:
+            text = f"# incomplete: {' '.join(incomplete.split())}\n" + text
     path.parent.mkdir(parents=True, exist_ok=True)
     _write_atomic(path, text)
     return path
@@ -96,6 +108,7 @@ def _default(v: Any) -> Any:
 
 
 _INT = re.compile(r"^[+-]?\d+$")
+_NUMBER = re.compile(r"^[+-]?[\d.]+([eE][+-]?\d+)?$")
 
 
 def _column_type(cells: list[str]) -> Any:
@@ -116,32 +129,31 @@ def _column_type(cells: list[str]) -> Any:
     return float
 
 
-def load_records(path: str | Path) -> list[dict[str, Any]]:
+def load_records(path: str | Path, *, max_bytes: int | None = None
+                 ) -> list[dict[str, Any]]:
     """Read records written by :func:`save_records` (or any CSV with a header, or a
-    JSON list of objects)."""
+    JSON list of objects). Only a regular file of at most ``max_bytes`` (default
+    16 MiB, or ``$HFA_MARL_MAX_FILE_BYTES``) is read; JSON may nest at most 32
+    levels and numbers have at most 100 digits (:mod:`hfa_marl._jsonform`)."""
     path = Path(path)
     fmt = _format(path)
+    raw = read_regular(path, RecordsError, max_bytes, "records file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise RecordsError(f"{path}: no such records file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise RecordsError(f"{path}: cannot be read: {err}") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise RecordsError(
+            f"{path}: not a text file (invalid UTF-8 at byte {err.start})") from None
     if not text.strip():
         raise RecordsError(f"{path}: empty records file")
     if fmt == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise RecordsError(
-                f"{path}: invalid JSON at line {err.lineno} column {err.colno}: "
-                f"{err.msg}"
-            ) from None
+        data = loads(text, path, RecordsError)
         if isinstance(data, dict) and isinstance(data.get("records"), list):
             data = data["records"]
         if not isinstance(data, list) or not all(isinstance(r, dict) for r in data):
             raise RecordsError(f"{path}: expected a JSON list of records (objects)")
         return data
+    while text.startswith("#"):  # a mark such as "# incomplete: ..."
+        text = text.partition("\n")[2]
     reader = csv.reader(io.StringIO(text))
     try:
         rows = list(reader)
@@ -158,12 +170,34 @@ def load_records(path: str | Path) -> list[dict[str, Any]]:
                 f"{path}: line {lineno}: {len(row)} cells, but the header has "
                 f"{len(header)} columns"
             )
+    for lineno, row in enumerate(body, 2):
+        for name, cell in zip(header, row, strict=True):
+            if len(cell) > MAX_INT_DIGITS and _NUMBER.match(cell):
+                raise RecordsError(
+                    f"{path}: line {lineno}: {name}: a number of {len(cell)} "
+                    f"characters (at most {MAX_INT_DIGITS})"
+                )
     readers = [_column_type([row[j] for row in body]) for j in range(len(header))]
     return [
         {k: (None if v == "" else read(v))
          for k, v, read in zip(header, row, readers, strict=True)}
         for row in body
     ]
+
+
+def incomplete_reason(path: str | Path) -> str | None:
+    """Why the run whose records ``path`` holds stopped early (None: complete)."""
+    path = Path(path)
+    text = read_regular(path, RecordsError, None, "records file").decode(
+        "utf-8", errors="replace")
+    if _format(path) == ".csv":
+        first = text.partition("\n")[0]
+        return first[len("# incomplete: "):] if first.startswith(
+            "# incomplete: ") else None
+    data = loads(text, path, RecordsError)
+    if isinstance(data, dict) and data.get("incomplete"):
+        return str(data.get("error", ""))
+    return None
 
 
 def _mean_std(values: list[float]) -> tuple[float, float]:

@@ -15,6 +15,16 @@ dry (an empty world would skip the nearest-food search and flatter the figures).
 Targets: dict API >= 3x MAgent2's agent-steps/s at 12,800 agents; batched core
 >= 5 M agent-steps/s at 100,000 agents on one core (numpy runs single-threaded here).
 
+Agents that meet (bodies, sight, crowd senses; the neighbour grid of
+``hfa_marl.envs.grid``), in the same run: ``world.step`` at 100,000 agents in a
+1,000 x 1,000 arena (0.1 agents per unit area) plain, with ``sense_agents``, and
+with bodies + ``sense_agents`` + ``sight_range`` (:data:`INTERACT`); the curve of
+the all-on world from 1,000 to 1,000,000 agents at that density, with the peak
+bytes per agent of a step at 1,000,000 (tracemalloc); and a dense world (2,000
+agents in 80 x 80: each body's disk covers 25% of the area it has). Targets: all
+interaction on costs at most 4x the plain step and stays >= 5 M agent-steps/s;
+cost close to linear in n.
+
 Run: ``python benchmarks/env.py`` (``--quick`` for fewer steps).
 """
 
@@ -32,6 +42,14 @@ import numpy as np
 from hfa_marl.envs import ForagingWorld, foraging_v0
 
 WORLD_KW = {"food_per_patch": 10**6, "max_cycles": 10**9}
+#: The interaction rows: bodies of radius 0.5 (speed 1), crowd radius 5, sight 20.
+INTERACT = {
+    "agent_radius": 0.5,
+    "sense_agents": True,
+    "sight_range": 20.0,
+    "crowd_radius": 5.0,
+}
+DENSITY = 0.1  # agents per unit area of the interaction rows
 
 
 def bench_dict(n_agents: int, steps: int, seed: int = 0) -> float:
@@ -59,6 +77,115 @@ def bench_world(n_agents: int, steps: int, seed: int = 0, **kw: object) -> float
     for k in range(3, steps + 3):
         world.step(draws[k])
     return n_agents * steps / (time.perf_counter() - t0)
+
+
+def step_rate(world: ForagingWorld, steps: int, seed: int = 0) -> tuple[float, float]:
+    """(agent-steps/s, reset seconds) of random actions on ``world``."""
+    n = world.n_agents
+    t0 = time.perf_counter()
+    world.reset(seed)
+    reset_s = time.perf_counter() - t0
+    draws = np.random.default_rng(seed).integers(0, 6, size=(steps + 2, n))
+    for k in range(2):
+        world.step(draws[k])
+    t0 = time.perf_counter()
+    for k in range(2, steps + 2):
+        world.step(draws[k])
+    return n * steps / (time.perf_counter() - t0), reset_s
+
+
+def arena_for(n: int) -> float:
+    return float(np.sqrt(n / DENSITY))
+
+
+def bytes_per_agent(n: int, **kw: object) -> float:
+    """Peak traced bytes of one step (state excluded: it is allocated before), per
+    agent, plus the world's own arrays."""
+    import tracemalloc
+
+    tracemalloc.start()
+    world = ForagingWorld(n_agents=n, **kw)
+    world.reset(0)
+    base = tracemalloc.get_traced_memory()[0]
+    tracemalloc.reset_peak()
+    act = np.random.default_rng(0).integers(0, 6, size=n)
+    world.step(act)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak / n, base / n
+
+
+def bench_interaction(quick: bool) -> list[tuple[str, int, float]]:
+    """The rows and curve of agents that meet (printed as they come)."""
+    n = 100_000
+    size = arena_for(n)
+    steps = 5 if quick else 20
+    print(
+        f"Agents that meet: {INTERACT}, speed 1; arena side sqrt(n / {DENSITY}) "
+        f"({size:,.0f} at {n:,} agents)"
+    )
+    rows = []
+    variants = [
+        ("plain", {}),
+        ("sense_agents", {"sense_agents": True, "crowd_radius": 5.0}),
+        ("bodies + sense_agents + sight", INTERACT),
+    ]
+    rates = {}
+    for name, kw in variants:
+        w = ForagingWorld(n_agents=n, arena_size=size, **{**WORLD_KW, **kw})
+        rate, reset_s = step_rate(w, steps)
+        rates[name] = rate
+        rows.append((f"world.step, {name}", n, rate))
+        print(
+            f"  {name:32s} {n:>9,d} agents  {rate / 1e6:6.2f} M agent-steps/s  "
+            f"{n / rate * 1e3:7.1f} ms/step  (reset {reset_s:.2f} s)"
+        )
+    ratio = rates["plain"] / rates["bodies + sense_agents + sight"]
+    print(
+        f"  all interaction on costs {ratio:.1f}x the plain step (target <= 4x: "
+        f"{'met' if ratio <= 4 else 'NOT met'}); "
+        f"{rates['bodies + sense_agents + sight'] / 1e6:.2f} M agent-steps/s "
+        f"(target >= 5 M: "
+        f"{'met' if rates['bodies + sense_agents + sight'] >= 5e6 else 'NOT met'})"
+    )
+    print("  curve, all on, same density:")
+    sizes = (1_000, 10_000, 100_000, 1_000_000)
+    base = None
+    for m in sizes:
+        w = ForagingWorld(
+            n_agents=m, arena_size=arena_for(m), **{**WORLD_KW, **INTERACT}
+        )
+        k = max(2, steps * 100_000 // m) if m < 1_000_000 else (2 if quick else 4)
+        rate, reset_s = step_rate(w, min(k, 200))
+        per = 1e9 / rate
+        base = base or per
+        rows.append(("world.step, all on (curve)", m, rate))
+        print(
+            f"    {m:>9,d} agents  arena {arena_for(m):7,.0f}  {rate / 1e6:6.2f} M "
+            f"agent-steps/s  {per:7.0f} ns per agent-step ({per / base:4.2f}x the "
+            f"1,000 figure)  reset {reset_s:.2f} s"
+        )
+    m = 1_000_000
+    peak, state = bytes_per_agent(
+        m, arena_size=arena_for(m), **{**WORLD_KW, **INTERACT}
+    )
+    plain_peak, plain_state = bytes_per_agent(m, arena_size=arena_for(m), **WORLD_KW)
+    print(
+        f"  bytes per agent at {m:,} (tracemalloc): all on: step peak {peak:,.0f} "
+        f"+ held {state:,.0f}; plain: step peak {plain_peak:,.0f} + held "
+        f"{plain_state:,.0f}"
+    )
+    print("  dense: 2,000 agents in 80 x 80 (0.31 per unit area):")
+    for name, kw in variants:
+        w = ForagingWorld(n_agents=2000, arena_size=80.0, **{**WORLD_KW, **kw})
+        rate, _ = step_rate(w, 50 if quick else 200)
+        rows.append((f"dense 80x80, {name}", 2000, rate))
+        print(
+            f"    {name:32s} {rate / 1e6:6.2f} M agent-steps/s  "
+            f"{2000 / rate * 1e3:6.2f} ms/step"
+        )
+    print()
+    return rows
 
 
 def bench_magent(n_agents: int, steps: int, seed: int = 0) -> tuple[float, int, str]:
@@ -117,6 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         100_000, max(steps["w100k"] // 2, 5), n_obstacles=4, n_waypoints=2
     )
     rows.append(("  same, 4 obstacles + 2 waypoints", 100_000, r_full))
+    rows.extend(bench_interaction(args.quick))
     magent = None
     if importlib.util.find_spec("magent2") is None:
         print("MAgent2 is NOT installed (pip install magent2): no comparison run.\n")

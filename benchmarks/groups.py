@@ -27,9 +27,16 @@ numpy and Python workload is timed at the start and the end as a yardstick of th
 machine's speed at the time. A cProfile of 20 ticks at 100,000 agents shows the hot
 path.
 
+Also: decisions per second through dicts (``group.act`` at 10,000 and 100,000
+agents), through arrays and through the reference runtime; the batched world alone
+with random actions at 100,000 agents, beside the learned forage end to end; and
+curves of agent-steps/s against agent count for each path (1 to 1,000,000 agents,
+the slow paths to 10,000), written offscreen to ``docs/speed.png``.
+
 Targets: vectorized >= 50x the reference per agent (decisions only, and end to end);
-dict API end to end >= 2x MAgent2's random-action rate; batched core end to end
->= 3 M agent-ticks/s at 100,000 agents.
+decisions through dicts >= 100x the reference per agent; end to end at 100,000 agents
+>= 1/3 of the world alone; dict API end to end >= 2x MAgent2's random-action
+rate; batched core end to end >= 3 M agent-ticks/s at 100,000 agents.
 
 Run: ``python benchmarks/groups.py`` (``--quick`` for a smoke run).
 """
@@ -102,6 +109,31 @@ class Core:
         self.decide.append(dec / self.ticks)
         self.step.append(stp / self.ticks)
         self.obs = obs
+
+    @property
+    def tick(self) -> float:
+        return statistics.median(self.total)
+
+
+class WorldAlone:
+    """The batched world with random actions (pre-drawn), no decisions: the speed
+    the learned forage end to end is set against."""
+
+    def __init__(self, n: int, warmup: int, ticks: int):
+        self.n, self.ticks = n, ticks
+        self.world = ForagingWorld(n_agents=n, **WORLD_KW)
+        self.world.reset(SEED)
+        self.draws = np.random.default_rng(SEED).integers(0, 6, size=(8, n))
+        for k in range(warmup):
+            self.world.step(self.draws[k % 8])
+        self.total: list[float] = []
+
+    def block(self) -> None:
+        world, draws = self.world, self.draws
+        t0 = time.perf_counter()
+        for k in range(self.ticks):
+            world.step(draws[k % 8])
+        self.total.append((time.perf_counter() - t0) / self.ticks)
 
     @property
     def tick(self) -> float:
@@ -253,6 +285,122 @@ def yardstick() -> str:
     return f"yardstick: numpy {best_np * 1e3:.0f} ms, python {best_py * 1e3:.0f} ms"
 
 
+def _rate(n: int, tick, budget: float, max_ticks: int, warmup: int = 3) -> float:
+    """Agent-steps/s of ``tick()`` for ``n`` agents: ticks until ``budget`` seconds
+    (at least 2, at most ``max_ticks``) after ``warmup``."""
+    for _ in range(warmup):
+        tick()
+    done, t0 = 0, time.perf_counter()
+    while True:
+        tick()
+        done += 1
+        el = time.perf_counter() - t0
+        if (el >= budget and done >= 2) or done >= max_ticks:
+            return n * done / el
+
+
+def curves(hfa: HFA, quick: bool, out: str | None) -> dict[str, dict[int, float]]:
+    """Agent-steps/s against agent count for each path; a log-log PNG at ``out``."""
+    sizes = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000]
+    slow_max = 1_000 if quick else 10_000
+    budget = 0.1 if quick else 0.3
+    res: dict[str, dict[int, float]] = {}
+
+    def world_alone(n: int) -> float:
+        w = ForagingWorld(n_agents=n, **WORLD_KW)
+        w.reset(SEED)
+        draws = np.random.default_rng(SEED).integers(0, 6, size=(8, n))
+        k = [0]
+
+        def tick() -> None:
+            w.step(draws[k[0] % 8])
+            k[0] += 1
+        return _rate(n, tick, budget, 2000)
+
+    def arrays(n: int) -> float:
+        w = ForagingWorld(n_agents=n, **WORLD_KW)
+        g = Group(hfa, w)
+        g.reset(SEED)
+        obs = [w.reset(SEED)]
+
+        def tick() -> None:
+            obs[0] = w.step(g.act_array(obs[0]))[0]
+        return _rate(n, tick, budget, 2000, warmup=20 if n <= 100_000 else 3)
+
+    def dicts(n: int) -> float:
+        env = foraging_v0.parallel_env(n_agents=n, **WORLD_KW)
+        g = Group(hfa, env)
+        g.reset(SEED)
+        obs = [env.reset(seed=SEED)[0]]
+
+        def tick() -> None:
+            obs[0] = env.step(g.act(obs[0]))[0]
+        return _rate(n, tick, budget, 2000, warmup=20 if n <= 10_000 else 3)
+
+    def reference(n: int) -> float:
+        w = ForagingWorld(n_agents=n, **WORLD_KW)
+        g = Group(hfa, w, vectorized=False)
+        g.reset(SEED)
+        obs = [w.reset(SEED)]
+
+        def tick() -> None:
+            obs[0] = w.step(g.act_array(obs[0]))[0]
+        return _rate(n, tick, budget, 2000, warmup=3)
+
+    paths = {
+        "world alone, random actions": (world_alone, sizes),
+        "forage, arrays (act_array + world.step)": (arrays, sizes),
+        "forage, dicts (group.act + env.step)": (dicts, sizes[:-1]),
+        "forage, reference runtime + world.step": (
+            reference, [s for s in sizes if s <= slow_max]),
+    }
+    if importlib.util.find_spec("mesa") is not None:
+        spec = importlib.util.spec_from_file_location(
+            "_bench_small", _common.HERE / "small.py")
+        assert spec is not None and spec.loader is not None
+        small = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(small)
+
+        def mesa(n: int) -> float:
+            env = foraging_v0.parallel_env(n_agents=n, **WORLD_KW)
+            env.reset(seed=SEED)
+            model = small.mesa_model(env.world.layout, env.world.config)
+            return _rate(n, model.step, budget, 2000)
+
+        paths["Mesa, hand-coded foragers"] = (
+            mesa, [s for s in sizes if s <= slow_max])
+    for name, (fn, ns) in paths.items():
+        res[name] = {n: fn(n) for n in ns}
+    print("Agent-steps/s against agent count (each point timed on its own, "
+          f"~{budget:g} s):")
+    print(f"{'path':<42s}" + "".join(f"{n:>12,d}" for n in sizes))
+    for name, pts in res.items():
+        print(f"{name:<42s}" + "".join(
+            f"{pts[n]:>12,.0f}" if n in pts else f"{'':>12s}" for n in sizes))
+    if out:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        for name, pts in res.items():
+            ax.plot(list(pts), list(pts.values()), marker="o", label=name)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("agents")
+        ax.set_ylabel("agent-steps per second")
+        ax.set_title("Speed at every scale (learned forage; foraging_v0 defaults)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+        fig.savefig(out, dpi=110)
+        plt.close(fig)
+        print(f"curves written to {out}")
+    return res
+
+
 def met(ok: bool) -> str:
     return "met" if ok else "NOT met"
 
@@ -260,6 +408,10 @@ def met(ok: bool) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run")
+    parser.add_argument("--curves", default=str(_common.HERE.parent / "docs" /
+                                                "speed.png"),
+                        help="PNG of agent-steps/s against agent count "
+                             "(default docs/speed.png; '' to skip the curves)")
     args = parser.parse_args(argv)
     q = args.quick
     warm = 40 if q else 200
@@ -281,8 +433,10 @@ def main(argv: list[str] | None = None) -> int:
         100_000: Core(hfa, 100_000, warm // 2, 3 if q else 12),
     }
     d = DictAPI(hfa, 10_000, warm, 5 if q else 25)
+    d100 = DictAPI(hfa, 100_000, warm // 2, 2 if q else 6)
     lock = Lockstep(hfa, 1_000, 20 if q else warm, 3 if q else 15)
-    benches: list = [*core.values(), d, lock]
+    alone = WorldAlone(100_000, 5, 3 if q else 12)
+    benches: list = [*core.values(), d, d100, lock, alone]
     magent = None
     if importlib.util.find_spec("magent2") is None:
         print("MAgent2 is NOT installed (pip install magent2): no anchor.\n")
@@ -335,6 +489,29 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  actions differing: {lock.mismatched} of {lock.compared:,d} "
           "agent-ticks compared\n")
 
+    # -- decisions per second, three ways ------------------------------------------
+    dec_dict10 = d.n / statistics.median(d.decide)
+    dec_dict = d100.n / statistics.median(d100.decide)
+    dec_arr = {n: n / statistics.median(r.decide) for n, r in core.items()}
+    dec_ref = lock.n / t_ref
+    print("Decisions per second (agents decided per second, the group's call only):")
+    print(f"  through dicts, group.act at {d.n:,d} agents: {dec_dict10:>14,.0f}")
+    print(f"  through dicts, group.act at {d100.n:,d} agents: {dec_dict:>14,.0f}")
+    for n, v in dec_arr.items():
+        print(f"  through arrays, group.act_array at {n:>7,d} agents: {v:>14,.0f}")
+    print(f"  reference runtime at {lock.n:,d} agents: {dec_ref:>14,.0f}")
+    ratio_dec = dec_dict / dec_ref
+    print(f"  dicts (100,000 agents) / reference (1,000), per agent: "
+          f"{ratio_dec:.0f}x (target >= 100x: {met(ratio_dec >= 100)}); at 10,000 "
+          f"agents: {dec_dict10 / dec_ref:.0f}x\n")
+    rate_alone = alone.n / alone.tick
+    rate_e2e = r100.n / r100.tick
+    share = rate_e2e / rate_alone
+    print(f"End to end at 100,000 agents beside the world alone (random actions), "
+          f"same run: forage {rate_e2e:,.0f} agent-steps/s, world alone "
+          f"{rate_alone:,.0f} [{_common.spread(alone.total)}]: {share:.2f} of the "
+          f"world's speed (target >= 1/3: {met(share >= 1 / 3)})\n")
+
     # -- MAgent2 -----------------------------------------------------------------
     if magent is not None:
         print(f"MAgent2 battle_v4, random actions, map {magent.map_size}, "
@@ -386,6 +563,12 @@ def main(argv: list[str] | None = None) -> int:
               f"{ratio:.2f}x (>= 2x: {met(ratio >= 2)})")
     else:
         print("  dict API / MAgent2: not measured (MAgent2 missing)")
+    ok &= dec_dict / dec_ref >= 100 and share >= 1 / 3
+    print(f"  decisions through dicts (100,000 agents) / reference (1,000), per agent: "
+          f"{dec_dict / dec_ref:.0f}x (>= 100x: {met(dec_dict / dec_ref >= 100)}; "
+          f"10,000 agents: {dec_dict10 / dec_ref:.0f}x)")
+    print(f"  end to end at 100,000 agents / the world alone (random actions): "
+          f"{share:.2f} (>= 0.33: {met(share >= 1 / 3)})")
     rate_100k = 100_000 / r100.tick
     ok &= rate_100k >= 3e6
     print(f"  batched core end to end at 100,000 agents: {rate_100k / 1e6:.2f} M "
@@ -412,6 +595,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"Vectorized (100,000 agents) vs reference (1,000), per agent: "
           f"{speed_dec:.0f}x on decisions, {speed_e2e:.0f}x end to end (same 1,000 "
           f"agents: {lock_dec:.0f}x, {lock_e2e:.0f}x).")
+    if args.curves:
+        del core, d, d100, lock, alone, benches, r100
+        print()
+        curves(hfa, q, args.curves)
     print(yardstick())
     print(_common.machine_line())
     return 0 if ok else 1

@@ -2,7 +2,7 @@
 forager as the demonstration grows, beside two flat baselines trained on the same
 demonstrations.
 
-For each budget (episodes per behavior, :class:`~hfa_marl.envs.demonstrators.Budget`,
+For each budget (episodes per behavior, :class:`~hfa_marl.envs.lessons.Budget`,
 from tiny to the default ``Budget()``) the curriculum of
 ``train_forage_hierarchy(seed, budget=...)`` is run (``forage_curriculum``, which
 also hands back its lessons: go-to, then harvest and deposit on the learned go-to,
@@ -85,8 +85,8 @@ import _common
 import numpy as np
 
 from hfa_marl.envs import ForagingConfig, ForagingWorld, HandCodedForager
-from hfa_marl.envs import demonstrators as curriculum
-from hfa_marl.envs.demonstrators import Budget
+from hfa_marl.envs import lessons as curriculum
+from hfa_marl.envs.lessons import Budget
 from hfa_marl.groups import Group
 from hfa_marl.library import Library
 from hfa_marl.model import HFA
@@ -135,8 +135,8 @@ class _Recorder(TrainingSession):
         super().__init__(*args, **kwargs)
         self.streams: list[Stream] = []
 
-    def start(self, env: object, agent: str | int = 0, bind=None) -> None:
-        super().start(env, agent, bind=bind)
+    def start(self, env: object, agent: str | int = 0, bind=None, **kw: Any) -> None:
+        super().start(env, agent, bind=bind, **kw)
         self.streams.append(Stream(self.name, self.episode, tuple(self.columns),
                                    tuple(self.actions)))
 

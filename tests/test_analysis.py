@@ -31,7 +31,7 @@ def strip(records):
 
 @pytest.fixture(scope="module")
 def lib_dir(tmp_path_factory) -> Path:
-    from hfa_marl.envs.demonstrators import train_forage_hierarchy
+    from hfa_marl.envs.lessons import train_forage_hierarchy
 
     path = tmp_path_factory.mktemp("lib")
     train_forage_hierarchy(0).save(path)
@@ -47,8 +47,9 @@ def test_records_are_tidy_sorted_and_json_safe():
         (b, n, s) for b in ("random", "hand-coded") for n in (2, 4) for s in (0, 1)
     ]
     for r in recs:
-        assert set(r) == {"behavior", "n_agents", "seed", "ticks", "variant", "food",
-                          "yield", "yield_per_agent", "wall_time"}
+        assert set(r) == {"behavior", "n_agents", "seed", "ticks", "variant",
+                          "team_size", "food", "yield", "yield_per_agent",
+                          "wall_time"}
         assert r["ticks"] == 40 and r["wall_time"] > 0
         assert r["yield_per_agent"] == r["yield"] / r["n_agents"]
     json.dumps(recs, allow_nan=False)

@@ -17,7 +17,7 @@ COMMANDS = ("demo", "train", "run", "eval", "plot", "show", "library")
 
 @pytest.fixture(scope="module")
 def lib_dir(tmp_path_factory) -> Path:
-    from hfa_marl.envs.demonstrators import train_forage_hierarchy
+    from hfa_marl.envs.lessons import train_forage_hierarchy
 
     path = tmp_path_factory.mktemp("lib")
     train_forage_hierarchy(0).save(path)
@@ -87,12 +87,14 @@ def test_missing_and_broken_libraries_are_one_line(tmp_path, capsys):
                    "bad.json", "invalid JSON")
 
 
-@pytest.mark.skipif(
-    not hasattr(__import__("hfa_marl.envs.demonstrators").envs.demonstrators,
-                "build_library"),
-    reason="waiting for build_library in hfa_marl.envs.demonstrators")
-# `library build` is exercised by tests/test_training.py, which regenerates the
+# `library build --out` is exercised by tests/test_training.py, which regenerates the
 # shipped library through this command and compares it with the committed files.
+
+
+def test_library_build_needs_a_destination(capsys):
+    one_error_line(capsys, main(["library", "build", "-q"]), "--out", "--shipped")
+    assert main(["library", "build", "--out", "x", "--shipped", "-q"]) == 2
+    assert "not allowed with" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------ show, train
@@ -190,6 +192,7 @@ def test_bad_records_and_outputs_are_one_line(tmp_path, capsys):
 # ------------------------------------------------------------------------ demo
 
 
+@pytest.mark.slow
 def test_demo_on_tiny_settings(tmp_path, capsys):
     out = tmp_path / "demo"
     code = main(["demo", "--out", str(out), "--quick", "--agents", "6", "--seeds", "1",

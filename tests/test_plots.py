@@ -31,7 +31,7 @@ from hfa_marl.envs import ForagingWorld, HandCodedForager
 
 @pytest.fixture(scope="module")
 def forage(tmp_path_factory):
-    from hfa_marl.envs.demonstrators import train_forage_hierarchy
+    from hfa_marl.envs.lessons import train_forage_hierarchy
 
     path = tmp_path_factory.mktemp("lib")
     train_forage_hierarchy(0).save(path)
