@@ -1018,9 +1018,9 @@ class ForagingWorld:
                 f"actions must have shape ({n},), one per agent. Got shape {a.shape}."
             )
         kind = a.dtype.kind
-        if kind in "iub":
-            if kind == "b":
-                a = a.astype(np.intp)
+        if kind == "b":  # True is not an action (the dict path's rule too)
+            bad = np.ones(n, dtype=bool)
+        elif kind in "iu":
             bad = None
             if n and (a.min() < 0 or a.max() >= len(ACTIONS)):
                 bad = (a < 0) | (a >= len(ACTIONS))
@@ -1030,8 +1030,11 @@ class ForagingWorld:
             bad = None if ok.all() else ~ok
         else:
             bad = np.ones(n, dtype=bool)
-            for k, v in enumerate(a.tolist()):
-                if isinstance(v, int | np.integer) and 0 <= v < len(ACTIONS):
+            for k, v in enumerate(a.tolist()):  # an int, or an integral float
+                if isinstance(v, bool) or not isinstance(
+                        v, int | float | np.integer | np.floating):
+                    continue
+                if 0 <= v < len(ACTIONS) and v == int(v):
                     bad[k] = False
             if not bad.any():
                 bad = None

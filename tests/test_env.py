@@ -991,3 +991,16 @@ def test_target_positions_match_the_columns():
         np.testing.assert_allclose(a, col(w, obs, f"angle-to({target})"), atol=1e-4)
     with pytest.raises(ValueError, match="Unknown target 'nowhere'"):
         w.target_positions("nowhere")
+
+
+def test_world_step_and_the_dict_path_follow_one_action_rule():
+    """Booleans are not actions on either path; integral floats are on both."""
+    world = ForagingWorld(n_agents=3)
+    world.reset(0)
+    with pytest.raises(ValueError, match="agent_0: action True"):
+        world.step(np.array([True, False, True]))
+    with pytest.raises(ValueError, match="agent_1: action True"):
+        world.step(np.array([0, True, 1], dtype=object))
+    with pytest.raises(ValueError, match="agent_2: action nan"):
+        world.step(np.array([0, 1, float("nan")], dtype=object))
+    world.step(np.array([0, 2.0, 5], dtype=object))  # an integral float is fine
