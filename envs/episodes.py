@@ -41,7 +41,7 @@ from hfa_marl.grounding import World
 from hfa_marl.model import IDLE, START
 from hfa_marl.training import TrainingSession
 
-__all__ = ["Demonstration", "Ending", "Situation", "demonstrate"]
+__all__ = ["Demonstration", "Ending", "Situation", "demonstrate", "holding"]
 
 
 @dataclass(frozen=True)
@@ -229,3 +229,13 @@ def demonstrate(
     while demo.tick():
         pass
     return demo.ticks
+
+
+def holding(stored: int, agent: int = 0) -> Callable[[Any], None]:
+    """A situation's setup: ``agent`` starts with ``stored`` food units (a corner
+    case lessons demonstrate: already full, partly loaded, empty)."""
+
+    def setup(world: Any) -> None:
+        world.place(agent, stored=stored)
+
+    return setup

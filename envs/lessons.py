@@ -31,7 +31,7 @@ import numpy as np
 from hfa_marl.demonstrators import ScriptedDemonstrator
 from hfa_marl.envs import search as _search
 from hfa_marl.envs.config import ForagingConfig, Layout, draw_layout
-from hfa_marl.envs.episodes import Situation, demonstrate
+from hfa_marl.envs.episodes import Situation, demonstrate, holding
 from hfa_marl.envs.scripted import (
     BACKOFF,
     CROWDED,
@@ -159,15 +159,6 @@ def _log(log_dir: str | Path | None, name: str) -> Path | None:
     return None if log_dir is None else Path(log_dir) / f"{name}.jsonl"
 
 
-def _holding(stored: int) -> Callable[[ForagingWorld], None]:
-    """An episode setup: the agent starts with ``stored`` units (a corner case)."""
-
-    def setup(w: ForagingWorld) -> None:
-        w.place(0, stored=stored)
-
-    return setup
-
-
 def _one_agent(config: ForagingConfig | None) -> ForagingConfig:
     return dataclasses.replace(config or ForagingConfig(), n_agents=1, layout=None)
 
@@ -257,7 +248,7 @@ def harvest_lesson(
             # empty, partly loaded (any amount), already full, empty on small patches
             partly = int(np.random.default_rng([s, 1]).integers(1, cfg.capacity))
             stored = {0: 0, 1: partly, 2: cfg.capacity, 3: 0}[case]
-            out.append(Situation(world, s, None, _holding(stored), 800))
+            out.append(Situation(world, s, None, holding(stored), 800))
         return out
 
     return Lesson(
@@ -290,7 +281,7 @@ def deposit_lesson(
         out = []
         for k, s in enumerate(_seeds(rng, n)):
             stored = [cfg.capacity, 0, max(1, cfg.capacity // 2)][k % 3]
-            out.append(Situation(world, s, None, _holding(stored), 400))
+            out.append(Situation(world, s, None, holding(stored), 400))
         return out
 
     return Lesson(

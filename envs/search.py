@@ -40,7 +40,7 @@ import numpy as np
 
 from hfa_marl.demonstrators import ScriptedDemonstrator
 from hfa_marl.envs.config import ForagingConfig
-from hfa_marl.envs.episodes import Situation
+from hfa_marl.envs.episodes import Situation, holding
 from hfa_marl.envs.scripted import Harvest
 from hfa_marl.envs.world import ForagingWorld
 from hfa_marl.model import HFA
@@ -231,10 +231,8 @@ def harvest_at_lesson(
             stored = (0, max(partly, 0), cap, 0)[case]
             food = max(1, cap // 2) if case == 3 else (20, 60, 300)[k % 3]
 
-            def setup(w: ForagingWorld, stored: int = stored) -> None:
-                w.place(0, stored=stored)
-
-            out.append(Situation(worlds[food], s, {"A": "nearest-food"}, setup, 800))
+            out.append(Situation(worlds[food], s, {"A": "nearest-food"},
+                                 holding(stored), 800))
         return out
 
     return _lesson(
