@@ -148,29 +148,11 @@ class ArenaWorld(ForagingWorld):
                                        minlength=self.n_arenas).astype(np.int64)
 
     # ---------------------------------------------------------------- observe
-    def _observe(self) -> np.ndarray:
-        cfg = self._config
-        n = cfg.n_agents
-        x, y = self._pos
-        buf = np.empty((self.n_columns, n), dtype=np.float32)
-        c = np.cos(self._h)
-        s = np.sin(self._h)
-        self._cos, self._sin = c, s
-        dist = _target(self._asx, self._asy, x, y, c, s, buf[0], buf[1])
-        self._inside = dist <= np.float32(cfg.station_radius)
-        buf[2] = self._inside
-        self._food_columns(x, y, c, s, buf[3], buf[4], buf[5])
-        buf[6] = self._stored
-        row = 7
-        for wx, wy in self._awp:
-            _target(wx, wy, x, y, c, s, buf[row], buf[row + 1])
-            row += 2
-        self._ray_columns(x, y, c, s, buf[row: row + 5])
-        row += 5
-        if math.isfinite(cfg.sight_range):
-            buf[row] = self._seen
-        self._stale = False
-        return buf.T
+    def _station_xy(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._asx, self._asy  # each agent's own arena's station
+
+    def _waypoint_xys(self) -> np.ndarray:
+        return self._awp  # (W, 2, N): each agent's own arena's waypoints
 
     def _food_columns(self, x: np.ndarray, y: np.ndarray, c: np.ndarray,
                       s: np.ndarray, dist: np.ndarray, ang: np.ndarray,

@@ -483,14 +483,14 @@ class ForagingWorld:
         c = np.cos(self._h)
         s = np.sin(self._h)
         self._cos, self._sin = c, s
-        sx, sy = self._station
+        sx, sy = self._station_xy()
         dist = _target(sx, sy, x, y, c, s, buf[0], buf[1])
         self._inside = dist <= np.float32(cfg.station_radius)
         buf[2] = self._inside
         self._food_columns(x, y, c, s, buf[3], buf[4], buf[5])
         buf[6] = self._stored
         row = 7
-        for wx, wy in self._waypoints:
+        for wx, wy in self._waypoint_xys():
             _target(wx, wy, x, y, c, s, buf[row], buf[row + 1])
             row += 2
         self._ray_columns(x, y, c, s, buf[row : row + len(RAYS)])
@@ -502,6 +502,15 @@ class ForagingWorld:
             buf[row] = self._seen
         self._stale = False
         return buf.T
+
+    def _station_xy(self) -> Any:
+        """The station's x and y for the observation pass (scalars here; one per
+        agent in a world of several arenas)."""
+        return self._station
+
+    def _waypoint_xys(self) -> Any:
+        """Each waypoint's x and y for the observation pass."""
+        return self._waypoints
 
     def _food_columns(
         self,
