@@ -766,7 +766,9 @@ class TeamRunner:
     the teams' members under their commands.
 
     ``act_array(obs)`` takes the bottom world's observations and returns the actions
-    of the agents in ``indices``, like :meth:`Group.act_array`.
+    of the agents in ``indices``, like :meth:`Group.act_array`; ``act(obs)`` takes
+    and returns PettingZoo dicts keyed by ``agent_ids`` (the env's possible agents,
+    in the order of the bottom world's rows), like :meth:`Group.act`.
     """
 
     def __init__(
@@ -778,8 +780,11 @@ class TeamRunner:
         stochastic: bool = True,
         vectorized: bool = True,
         library: Mapping[str, HFA] | None = None,
+        agent_ids: Sequence[str] | None = None,
     ):
         self.team = team
+        #: the PettingZoo id of each row of the bottom world (for dicts)
+        self.agent_ids = list(agent_ids) if agent_ids is not None else None
         self.group = Group(controller, team, bind=bind, stochastic=stochastic,
                            vectorized=vectorized, library=library)
         self.controller = self.group.behavior
@@ -803,3 +808,25 @@ class TeamRunner:
         rows = self.team.sense(obs)
         self.commands = self.group.act_array(rows)
         return self.team.command(self.commands)
+
+    def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, int]:
+        """PettingZoo dict in, dict out: every agent of the env (a team's members
+        act together, so all must be present, as they are until the episode
+        ends)."""
+        ids = self.agent_ids
+        if ids is None:
+            raise HFAError(
+                "TeamRunner.act needs agent_ids (the env's possible agents); build "
+                "it with hfa_marl.runner_for(controller, env)")
+        if not observations:
+            return {}
+        arr = getattr(observations, "array", None)
+        if arr is None or len(arr) != len(ids):
+            missing = [a for a in ids if a not in observations]
+            if missing:
+                raise HFAError(
+                    f"a team runs on every agent: no observation for {missing[:3]}")
+            arr = np.asarray([observations[a] for a in ids])
+        actions = self.act_array(arr)
+        return dict(zip((ids[i] for i in self.indices.tolist()), actions.tolist(),
+                        strict=True))

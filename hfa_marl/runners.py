@@ -20,7 +20,7 @@ import numpy as np
 
 from hfa_marl.controllers import Team, TeamRunner, parse_command
 from hfa_marl.errors import GroundingError, ValidationError
-from hfa_marl.grounding import schema_of
+from hfa_marl.grounding import World, schema_of
 from hfa_marl.groups import Group, resolve_behavior
 from hfa_marl.model import DONE_BEHAVIOR, HFA, IDLE
 
@@ -105,7 +105,9 @@ def runner_for(
     on the agents of ``world``: a :class:`Group` for an ordinary behavior (over
     ``agents``, default all), a :class:`TeamRunner` for a controller, its agents split
     into consecutive teams of ``team_size`` (None: one team of all), one controller
-    each. ``team_size`` does nothing for an ordinary behavior."""
+    each. ``team_size`` does nothing for an ordinary behavior. ``world`` may be a
+    PettingZoo env (a controller's teams then run on its batched core,
+    ``env.unwrapped.world``, and the runner's ``act`` takes and returns its dicts)."""
     lib = library
     hfa = resolve_behavior(behavior, lib)
     if lib is None and commands_of(hfa, world):
@@ -113,6 +115,13 @@ def runner_for(
 
         lib = load_library()
     if is_controller(hfa, world, lib):
+        ids = None
+        core = getattr(getattr(world, "unwrapped", world), "world", None)
+        if not isinstance(getattr(world, "n_agents", None), int) and \
+                isinstance(core, World):
+            # a PettingZoo env: the team runs on its batched core, dicts by its ids
+            ids = list(getattr(world, "possible_agents", range(core.n_agents)))
+            world = core
         if agents is not None:
             raise ValidationError(
                 f"{hfa.name} is a team controller: it runs on every agent of the "
@@ -125,6 +134,6 @@ def runner_for(
         team = Team.for_controller(hfa, world, lib, teams=team_rows(n, team_size),
                                    stochastic=stochastic)
         return TeamRunner(hfa, team, bind=bind, stochastic=stochastic,
-                          vectorized=vectorized, library=lib)
+                          vectorized=vectorized, library=lib, agent_ids=ids)
     return Group(hfa, world, agents=agents, bind=bind, stochastic=stochastic,
                  vectorized=vectorized, library=lib)

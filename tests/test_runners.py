@@ -8,6 +8,7 @@ import pytest
 
 from hfa_marl import (
     GroundingError,
+    HFAError,
     Group,
     TeamRunner,
     ValidationError,
@@ -76,3 +77,30 @@ def test_evaluate_runs_a_controller_as_the_cli_does(lib):
         a[runner.indices] = runner.act_array(obs)
         obs, *_ = world.step(a)
     assert recs[0]["yield"] == world.food_ledger()["deposited"]
+
+
+def test_a_controller_runs_through_pettingzoo_dicts_like_a_group(lib):
+    """Everywhere a behavior goes, a controller goes: the same yield through the
+    env's dicts as on its batched core."""
+    from hfa_marl.envs import foraging_v0
+
+    env = foraging_v0.parallel_env(n_agents=12, max_cycles=200)
+    r = runner_for("forage-team", env, library=lib, team_size=5)
+    assert isinstance(r, TeamRunner) and r.agent_ids == env.possible_agents
+    obs, _ = env.reset(seed=2)
+    r.reset(2)
+    total = 0.0
+    while env.agents:
+        actions = r.act(obs)
+        assert list(actions) == env.agents
+        obs, rewards, *_ = env.step(actions)
+        total += sum(rewards.values())
+    world = ForagingWorld(n_agents=12, max_cycles=200)
+    core = runner_for("forage-team", world, library=lib, team_size=5)
+    o = world.reset(2)
+    core.reset(2)
+    for _ in range(200):
+        o, *_ = world.step(core.act_array(o))
+    assert total == world.food_ledger()["deposited"] > 0
+    with pytest.raises(HFAError, match="every agent"):
+        r.act({"agent_0": o[0]})
