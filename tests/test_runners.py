@@ -8,8 +8,8 @@ import pytest
 
 from hfa_marl import (
     GroundingError,
-    HFAError,
     Group,
+    HFAError,
     TeamRunner,
     ValidationError,
     hand_written,
