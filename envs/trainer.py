@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from hfa_marl.controllers import Team
 from hfa_marl.demonstrators import KeyboardDemonstrator
 from hfa_marl.envs.episodes import Demonstration, Ending, Situation
 from hfa_marl.envs.keymap import CONTROL_KEYS, canonical, state_keys
@@ -198,8 +199,26 @@ class Trainer:
 
     @property
     def world(self) -> ForagingWorld:
-        """The world of the current episode."""
-        return self.situation.world  # type: ignore[return-value]
+        """The world drawn: the current episode's, or, when a controller is taught
+        on a team world, the world its teams' members act in."""
+        w = self.situation.world
+        return w.bottom if isinstance(w, Team) else w  # type: ignore[return-value]
+
+    @property
+    def team(self) -> Team | None:
+        """The team world of a controller lesson (the demonstrated "agent" is a
+        team, its commands are the state keys), else None."""
+        w = self.situation.world
+        return w if isinstance(w, Team) else None
+
+    @property
+    def shown_agent(self) -> int:
+        """The agent of the drawn world highlighted: the demonstrated one, or the
+        first member of the demonstrated team."""
+        team = self.team
+        if team is None:
+            return self.agent
+        return int(team.members[team._starts[self.agent]])
 
     @property
     def obs(self) -> np.ndarray:
@@ -223,8 +242,8 @@ class Trainer:
     def others_label(self) -> str:
         """What the other agents do this episode: none, mirror, learned or a
         behavior's name."""
-        if self.world.n_agents == 1:
-            return "none (one agent)"
+        if self.situation.world.n_agents == 1:
+            return "none (one agent)" if self.team is None else "none (one team)"
         return self.session.others or "none (idle)"
 
     # -- episodes ---------------------------------------------------------------------
@@ -248,7 +267,7 @@ class Trainer:
         if not 0 <= self.agent < situation.world.n_agents:
             self.agent = 0
         self.demo = Demonstration(s, situation, self.keyboard, self.agent)
-        self.view.show_world(self.world, s.binding, self.agent)
+        self.view.show_world(self.world, s.binding, self.shown_agent)
         if reason is not None:
             self.message = (
                 f"episode {was} {reason}; episode {s.episode}: agent re-placed"
@@ -263,9 +282,10 @@ class Trainer:
     ) -> None:
         """Put the agent under training into a situation (mid-episode)."""
         assert self.demo is not None
-        self.world.place(self.agent, position=position, heading=heading, stored=stored)
+        self.world.place(self.shown_agent, position=position, heading=heading,
+                         stored=stored)
         self.demo.observe()
-        self.view.trace(self.world, self.agent, jump=True)
+        self.view.trace(self.world, self.shown_agent, jump=True)
         self.refresh()
 
     def select(self, agent: int) -> None:
@@ -274,7 +294,7 @@ class Trainer:
         assert self.demo is not None
         self.demo.switch(agent)
         self.agent = int(agent)
-        self.view.follow(self.world, self.agent)
+        self.view.follow(self.world, self.shown_agent)
         self.message = f"demonstrating agent {agent} (episode {self.session.episode})"
         self.refresh()
 
@@ -306,7 +326,7 @@ class Trainer:
         assert self.demo is not None
         s = self.session
         goes_on = self.demo.tick()
-        self.view.trace(self.world, self.agent)
+        self.view.trace(self.world, self.shown_agent)
         if len(s.corrections) > self._seen_corrections:
             self._seen_corrections = len(s.corrections)
             self.message = _correction_text(s)
@@ -408,10 +428,13 @@ class Trainer:
         point."""
         try:
             if button == 3:  # turn toward the click
-                p = self.world.positions[self.agent]
+                p = self.world.positions[self.shown_agent]
                 self.place(heading=math.atan2(y - float(p[1]), x - float(p[0])))
             elif button == 1:
                 other = None if modifier == "shift" else self.agent_at(x, y)
+                team = self.team
+                if other is not None and team is not None:  # its team is chosen
+                    other = int(team.team_of[np.flatnonzero(team.members == other)[0]])
                 if other is not None and other != self.agent:
                     self.select(other)
                 else:

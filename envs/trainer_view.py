@@ -258,7 +258,7 @@ class TrainerView:
     def refresh(self, trainer: Trainer) -> None:
         """Update every artist from the trainer's state (its session, world, agent,
         mode, keys and message); redraw if shown."""
-        s, world, agent = trainer.session, trainer.world, trainer.agent
+        s, world, agent = trainer.session, trainer.world, trainer.shown_agent
         assert self.drawing is not None, "show_world first"
         if self.drawing.update(world):
             self._world_version += 1
@@ -495,10 +495,16 @@ def _status(trainer: Trainer) -> str:
         lines[0] += f"   (the HFA chose {s.upcoming})"
     bind = ", ".join(f"{k}={v}" for k, v in s.binding.items()) or "-"
     lines.append(f"bind      {bind}")
-    lines.append(
-        f"agent     {trainer.agent} of {trainer.world.n_agents}   "
-        f"others {trainer.others_label}  (o: none / mirror / learned)"
-    )
+    team = trainer.team
+    if team is not None:  # a controller: the keys command the highlighted team
+        lines.append(f"team      {trainer.agent} of {team.n_teams} "
+                     f"({int(team.sizes[trainer.agent])} members; its first is "
+                     f"highlighted)   others {trainer.others_label}")
+    else:
+        lines.append(
+            f"agent     {trainer.agent} of {trainer.world.n_agents}   "
+            f"others {trainer.others_label}  (o: none / mirror / learned)"
+        )
     feats = []
     row = trainer.obs[trainer.agent]
     for f, v in zip(s.features or (), s.selected(row), strict=True):

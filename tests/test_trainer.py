@@ -539,3 +539,18 @@ def test_the_trainer_in_a_real_window(tmp_path):
     assert seen["ticks"] > 0
     width, height = seen["size"]
     assert width <= 1280 and height <= 800, seen
+
+
+def test_a_controller_is_taught_at_the_keys_while_its_team_runs(tmp_path):
+    """A controller lesson (forage-recruit on a Team world): the state keys are the
+    team's commands, the team's world is drawn with the team highlighted."""
+    from hfa_marl.envs import trainer as tr
+
+    snap = tmp_path / "team.png"
+    assert tr.main("forage-recruit", out=tmp_path / "lib", show=False,
+                   script=["1", "n", "n", "2", "n", "n"], snapshot=snap) == 0
+    log = tmp_path / "lib" / "logs" / "interactive" / "forage-recruit.jsonl"
+    s = TrainingSession.resume(log, library=load_library())
+    assert [(e.state, e.next) for e in s.examples if not e.default] == [
+        ("start", "explore"), ("explore", "harvest-at__A__team-food")]
+    assert snap.stat().st_size > 0
