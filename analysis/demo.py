@@ -70,10 +70,13 @@ def run_demo(
     progress: bool = True,
     say: Callable[[str], None] = print,
     trainer: Callable[..., Any] | None = None,
+    team_size: int | None = None,
 ) -> DemoResult:
     """Run the demo into ``out``. ``trainer`` is
     ``train_forage_hierarchy(seed, progress=..., log_dir=...) -> Library`` (default:
-    the scripted curriculum of :mod:`hfa_marl.envs.lessons`)."""
+    the scripted curriculum of :mod:`hfa_marl.envs.lessons`). With ``team_size``, the
+    ``forage-team`` controller is trained on the new harvest and deposit too (by
+    its coach) and evaluated beside them, its agents in teams of that size."""
     from hfa_marl.analysis.evaluate import default_executor, evaluate
     from hfa_marl.analysis.plots import (
         RunRecord,
@@ -126,6 +129,12 @@ def run_demo(
     finally:
         bar.update(4 - bar.n)
         bar.close()
+    if team_size is not None:
+        from hfa_marl.envs.coach import train_team_controller
+
+        say(f"      training the forage-team controller on them (teams of "
+            f"{team_size})")
+        lib.add(train_team_controller(lib, seed))
     lib_dir = lib.save(out / "library")
     res.files["library"] = lib_dir
     forage = lib["forage"]
@@ -163,15 +172,17 @@ def run_demo(
 
     # 3. evaluate beside the baselines --------------------------------------------
     counts = sorted({max(1, agents // 10), agents})
-    say(f"[3/4] evaluating forage, hand-coded and random on {counts} agents x "
-        f"{seeds} seeds x {ticks} ticks")
+    contenders = [forage] + ([lib["forage-team"]] if team_size is not None else [])
+    say(f"[3/4] evaluating {', '.join(h.name for h in contenders)}, hand-coded and "
+        f"random on {counts} agents x {seeds} seeds x {ticks} ticks")
     t0 = time.perf_counter()
     pool = None if workers == 0 else default_executor(workers)
     try:
-        res.records = evaluate([forage, "hand-coded", "random"], n_agents=counts,
-                               seeds=range(seeds), ticks=ticks, env_kwargs=env,
-                               executor=pool,
-                               progress=progress, max_workers=workers)
+        res.records = evaluate([*contenders, "hand-coded", "random"],
+                               n_agents=counts, seeds=range(seeds), ticks=ticks,
+                               env_kwargs=env, executor=pool, progress=progress,
+                               max_workers=workers, library=lib,
+                               team_size=team_size)
     finally:
         if pool is not None:
             pool.shutdown()

@@ -28,7 +28,8 @@ _EXAMPLES = {
 examples:
   hfa-marl demo --out demo-out              # the whole story in under two minutes
   hfa-marl demo --out demo-out --quick      # a smaller, faster run
-  hfa-marl demo --out d --agents 1000 --seeds 5 --ticks 2000""",
+  hfa-marl demo --out d --agents 1000 --seeds 5 --ticks 2000
+  hfa-marl demo --out d --team-size 10        # a team controller beside them""",
     "train": """\
 examples:
   hfa-marl train forage --out mylib          # go-to, harvest, deposit, forage
@@ -531,7 +532,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     run_demo(Path(args.out), agents=args.agents, seeds=args.seeds, ticks=args.ticks,
              quick=args.quick, seed=args.seed, gif=not args.no_gif,
              workers=args.workers, progress=not args.quiet, say=_say,
-             trainer=train_forage_hierarchy)
+             trainer=train_forage_hierarchy, team_size=args.team_size)
     return 0
 
 
@@ -571,6 +572,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
     d.add_argument("--workers", type=_nonneg, default=None,
                    help="evaluation processes (default min(2, cores); 0: this process)")
+    d.add_argument("--team-size", type=_positive, default=None, metavar="K",
+                   help="also train the forage-team controller and evaluate it with "
+                        "its agents in teams of K")
     d.set_defaults(func=cmd_demo)
 
     t = command("train", "train a behavior with the scripted demonstrators (or "

@@ -212,6 +212,20 @@ def test_demo_on_tiny_settings(tmp_path, capsys):
     assert len(records) == 1 + 3 * 2  # three behaviors, agent counts 1 and 6
 
 
+@pytest.mark.slow
+def test_the_demo_evaluates_a_team_controller_beside_forage(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--quick", "--agents", "6", "--seeds",
+                 "1", "--ticks", "60", "--workers", "0", "-q", "--no-gif",
+                 "--team-size", "3"]) == 0
+    assert "forage-team" in capsys.readouterr().out
+    assert "forage-team" in load_library(out / "library")
+    rows = [r.split(",") for r in (out / "records.csv").read_text().splitlines()]
+    col = rows[0].index("team_size")
+    sizes = {(r[0], r[1]): r[col] for r in rows[1:]}
+    assert sizes[("forage-team", "6")] == "3" and sizes[("forage", "6")] == "1"
+
+
 def test_run_a_team_controller_and_a_layout_that_places_agents(capsys):
     assert main(["run", "forage-team", "--agents", "6", "--ticks", "60", "-q"]) == 0
     assert "forage-team on 6 agents" in capsys.readouterr().out
