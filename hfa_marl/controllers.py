@@ -596,8 +596,8 @@ class Team:
         """(members,) bool: whose current command behavior has raised done."""
         out = np.zeros(len(self.members), dtype=bool)
         mc = self.current[self.team_of]
-        for k in np.unique(mc).tolist():
-            rt = self._runtimes[k] if k >= 0 else None
+        for k in np.flatnonzero(np.bincount(mc + 1, minlength=1)[1:]).tolist():
+            rt = self._runtimes[k]
             if rt is not None:
                 who = mc == k
                 out[who] = rt.done[0][who]
@@ -661,8 +661,7 @@ class Team:
         for j, (name, sensed) in enumerate(self.targets.items()):
             if self._shared is not None and name in self._shared:
                 xy, valid = self._shared[name]
-                sees = np.zeros(self.n_teams, dtype=bool)
-                np.logical_or.at(sees, t, valid[a])
+                sees = np.bincount(t, weights=valid[a], minlength=self.n_teams) > 0
             else:
                 xy, valid, sees = self._team_target(bottom, sensed, a, t, n)
             self._sees[:, j] = sees
@@ -681,20 +680,21 @@ class Team:
         centroid: its position for every agent of the team (``xy``, (n, 2)),
         whether the team sees one (``valid`` per agent, ``sees`` per team)."""
         pos, ok = bottom.target_positions(sensed)
-        me = np.asarray(bottom.positions, dtype=np.float64)[a]
+        me = np.asarray(bottom.positions)
         count = np.bincount(t, minlength=self.n_teams).astype(np.float64)
-        cx = np.bincount(t, weights=me[:, 0], minlength=self.n_teams) / count
-        cy = np.bincount(t, weights=me[:, 1], minlength=self.n_teams) / count
-        p = np.asarray(pos, dtype=np.float64)[a]
-        d = np.hypot(p[:, 0] - cx[t], p[:, 1] - cy[t])
+        cx = np.bincount(t, weights=me[a, 0], minlength=self.n_teams) / count
+        cy = np.bincount(t, weights=me[a, 1], minlength=self.n_teams) / count
         cand = np.flatnonzero(np.asarray(ok)[a])  # only the agents that see one
         best = np.zeros((self.n_teams, 2))
         sees = np.zeros(self.n_teams, dtype=bool)
         if len(cand):
-            order = cand[np.lexsort((d[cand], t[cand]))]  # by team, nearest first
-            first = order[np.r_[True, t[order][1:] != t[order][:-1]]]
-            best[t[first]] = p[first]
-            sees[t[first]] = True
+            tc = t[cand]
+            p = np.asarray(pos, dtype=np.float64)[a[cand]]
+            d = np.hypot(p[:, 0] - cx[tc], p[:, 1] - cy[tc])
+            order = np.lexsort((d, tc))  # by team, nearest first
+            first = order[np.r_[True, tc[order][1:] != tc[order][:-1]]]
+            best[tc[first]] = p[first]
+            sees[tc[first]] = True
         xy = np.zeros((n, 2))
         valid = np.zeros(n, dtype=bool)
         xy[a] = best[t]
