@@ -18,7 +18,7 @@ the same episode loop (:mod:`hfa_marl.envs.episodes`) and the same kind of
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -107,6 +107,16 @@ def _loads(
     raise ValueError(f"cannot draw loads with a mean in [{lo}, {hi}) x {capacity}")
 
 
+def _team_holding(stored: np.ndarray) -> Callable[[Team], None]:
+    """A situation's setup on a team world: the members start with ``stored``."""
+
+    def setup(t: Team) -> None:
+        w = t.bottom
+        w.place(np.arange(w.n_agents), stored=stored)
+
+    return setup
+
+
 def forage_team_lesson(
     library: Mapping[str, HFA],
     *,
@@ -154,10 +164,7 @@ def forage_team_lesson(
                 stored = _loads(
                     np.random.default_rng([s, case]), n_agents, cfg.capacity, lo, hi
                 )
-
-                def setup(t: Team, stored=stored) -> None:
-                    w = t.bottom
-                    w.place(np.arange(w.n_agents), stored=stored)
+                setup = _team_holding(stored)
 
             out.append(Situation(team, int(s), None, setup, max_ticks, False))
         return out
@@ -299,10 +306,7 @@ def forage_recruit_lesson(
                 stored = _loads(
                     np.random.default_rng([s, case]), n_agents, cfg.capacity, lo, hi
                 )
-
-                def setup(t: Team, stored=stored) -> None:
-                    w = t.bottom
-                    w.place(np.arange(w.n_agents), stored=stored)
+                setup = _team_holding(stored)
 
             out.append(Situation(team, int(s), None, setup, max_ticks, False))
         return out
