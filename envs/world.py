@@ -356,7 +356,7 @@ class ForagingWorld:
             x = np.ascontiguousarray(p32[:, 0])
             y = np.ascontiguousarray(p32[:, 1])
             grid = _grid.Grid(x, y, size, two_r)
-            i, j, _ = _grid.close_pairs(grid, todo, two_r)
+            i, j, _ = _grid.close_pairs(grid, two_r, among=todo)
             if i.size == 0:
                 return pos
             # i is one of the new draws; redraw it if j is settled or comes later
@@ -683,13 +683,9 @@ class ForagingWorld:
         centroid (float64 x, y; nan where none)."""
         cfg = self._config
         x, y = self._pos
-        n = len(x)
         radius = min(cfg.crowd_radius, cfg.sight_range)
-        grid = _grid.Grid(x, y, cfg.arena_size, radius / 3)
-        diag = 1.01 * math.sqrt(2.0) * cfg.arena_size
-        count, cx, cy, j, _ = _grid.senses(
-            grid, np.arange(n), radius, cfg.sight_range, diag
-        )
+        grid = _grid.Grid(x, y, cfg.arena_size, radius)
+        count, cx, cy, j = _grid.senses(grid, radius, cfg.sight_range)
         return j, count, cx, cy
 
     def _agent_columns(
@@ -892,100 +888,34 @@ class ForagingWorld:
 
         All of it runs on one grid binned at the proposed positions: every position
         met here lies within ``D = max(sqrt(2) * agent_radius, speed)`` of the
-        binned one, so the pairs binned within ``2 * agent_radius + 2 * D`` (listed
-        once per agent, when it is first displaced) hold every overlap.
+        binned one, so the pairs binned within ``2 * agent_radius + 2 * D`` hold
+        every overlap. The rounds and passes are compiled loops over those pairs
+        (:mod:`hfa_marl.envs._grid_kernels`); a pair with no displaced end is
+        skipped, so listing pairs of agents that never move changes nothing.
         """
         cfg = self._config
         n = cfg.n_agents
         r = cfg.agent_radius
-        moved = (x != x0) | (y != y0)
-        if n < 2 or not moved.any():
+        if n < 2 or not ((x != x0) | (y != y0)).any():
             return
-        size = np.float32(cfg.arena_size)
         slack = max(math.sqrt(2.0) * r, cfg.speed) * (1 + 1e-6)
         reach = 2 * r + 2 * slack + 1e-6 * cfg.arena_size
         grid = _grid.Grid(x, y, cfg.arena_size, reach)
-        m = np.float32(r)
-        lo_x, hi_x = np.maximum(x - m, 0), np.minimum(x + m, size)
-        lo_y, hi_y = np.maximum(y - m, 0), np.minimum(y + m, size)
-        # The candidate pairs: binned within reach, one end displaced. An agent's
-        # pairs are listed when it is first displaced (moved, or pushed).
-        listed = np.zeros(n, dtype=bool)
-        pairs_i: list[np.ndarray] = []
-        pairs_j: list[np.ndarray] = []
-
-        def list_pairs(new: np.ndarray) -> None:
-            i, j, _ = _grid.close_pairs(grid, new, reach)
-            keep = ~listed.take(j)
-            pairs_i.append(i[keep])
-            pairs_j.append(j[keep])
-            listed[new] = True
-
-        list_pairs(np.flatnonzero(moved))
-        pi = np.concatenate(pairs_i)
-        pj = np.concatenate(pairs_j)
-        two_r2 = np.float32((2.0 * r) ** 2)
-        target = np.float32(2.0 * r * (1 + 1e-4))
-        for _ in range(COLLISION_ROUNDS):
-            ux = x.take(pi) - x.take(pj)
-            uy = y.take(pi) - y.take(pj)
-            d2 = ux * ux + uy * uy
-            disp = (x != x0) | (y != y0)
-            hit = (d2 < two_r2) & (disp.take(pi) | disp.take(pj))
-            k = np.flatnonzero(hit)
-            if k.size == 0:
-                break
-            i, j = pi.take(k), pj.take(k)
-            ux, uy, d = ux.take(k), uy.take(k), np.sqrt(d2.take(k))
-            same = d == 0  # coincident centres: part along the start positions
-            if same.any():
-                ux[same] = x0.take(i[same]) - x0.take(j[same])
-                uy[same] = y0.take(i[same]) - y0.take(j[same])
-                d[same] = np.hypot(ux[same], uy[same])
-            with np.errstate(invalid="ignore", divide="ignore"):
-                push = np.where(d > 0, (target - d) / (2 * d), 0).astype(np.float32)
-            ux *= push
-            uy *= push
-            ends = np.concatenate([i, j])
-            px = np.bincount(ends, np.concatenate([ux, -ux]), minlength=n)
-            py = np.bincount(ends, np.concatenate([uy, -uy]), minlength=n)
-            who = np.unique(ends)
-            nx = np.clip(
-                x.take(who) + px.take(who).astype(np.float32),
-                lo_x.take(who),
-                hi_x.take(who),
-            )
-            ny = np.clip(
-                y.take(who) + py.take(who).astype(np.float32),
-                lo_y.take(who),
-                hi_y.take(who),
-            )
-            if self._n_obstacles:
-                bad = self._in_obstacle(np.stack([nx, ny], axis=1).astype(np.float64))
-                nx[bad] = x.take(who[bad])
-                ny[bad] = y.take(who[bad])
-            x[who] = nx
-            y[who] = ny
-            new = who[~listed.take(who)]
-            if new.size:
-                list_pairs(new)
-                pi = np.concatenate(pairs_i)
-                pj = np.concatenate(pairs_j)
+        # on the grid's sorted copies: the two ends of a pair are near in memory
+        order = grid.order
+        x0s, y0s = x0.take(order), y0.take(order)
+        obstacles = self._obstacles.astype(np.float64).reshape(-1, 3)
         lim = np.float32(min_distance(r) ** 2)
-        for _ in range(_MAX_FIX_PASSES):
-            dx = x.take(pi) - x.take(pj)
-            dy = y.take(pi) - y.take(pj)
-            disp = (x != x0) | (y != y0)
-            bad = (dx * dx + dy * dy < lim) & (disp.take(pi) | disp.take(pj))
-            k = np.flatnonzero(bad)
-            if k.size == 0:
-                return
-            back = np.concatenate([pi.take(k), pj.take(k)])
-            back = back[disp.take(back)]
-            x[back] = x0.take(back)
-            y[back] = y0.take(back)
-        x[:] = x0
-        y[:] = y0
+        ok, xs, ys = _grid._k().resolve_bodies(
+            grid.xs, grid.ys, x0s, y0s, grid.bounds, grid.nc, grid.size, reach, r,
+            obstacles, COLLISION_ROUNDS, _MAX_FIX_PASSES, lim,
+        )
+        if ok:
+            x[order] = xs
+            y[order] = ys
+        else:
+            x[:] = x0
+            y[:] = y0
 
     def _add_deposits(self, unloaded: np.ndarray) -> None:
         """Count the units unloaded this tick (per agent) into the ledger."""

@@ -1,6 +1,7 @@
 """The neighbour grid against brute force: nearest (with and without a limit),
 crowd counts and centroids, close pairs, on random, clustered and coincident
-points, with cells of any size and candidate chunks small enough to split."""
+points, with cells of any size the grid allows (as wide as the radius, much
+wider, and capped by the cells-per-point limit)."""
 
 from __future__ import annotations
 
@@ -23,6 +24,9 @@ def points(seed: int, n: int, size: float, layout: str) -> tuple[np.ndarray, ...
     elif layout == "cluster":  # a jam: most points within a unit
         p = rng.uniform(0.5, 0.52, (n, 2)) * size
         p[: n // 10] = rng.uniform(0, size, (n // 10, 2))
+    elif layout == "edges":  # on the walls and corners, exactly
+        p = rng.choice([0.0, size], (n, 2))
+        p[: n // 2, 0] = rng.uniform(0, size, n // 2)
     else:  # on a lattice: many exact ties, and coincident points
         p = rng.integers(0, 4, (n, 2)) * (size / 4)
     p = p.astype(np.float32)
@@ -37,80 +41,98 @@ def brute_d2(x, y):
     return d2
 
 
+def brute_nearest(d2, limit2):
+    """Lowest index among the nearest within ``d2 <= limit2``; -1 if none."""
+    n = len(d2)
+    ok = (d2 <= limit2) & ~np.eye(n, dtype=bool)
+    masked = np.where(ok, d2, np.inf)
+    best = masked.min(axis=1) if n else np.zeros(0)
+    j = np.array(
+        [
+            np.flatnonzero(masked[i] == best[i])[0] if ok[i].any() else -1
+            for i in range(n)
+        ],
+        dtype=np.int64,
+    )
+    return j, best.astype(np.float32)
+
+
 @SETTINGS
 @given(
     seed=st.integers(0, 2**31 - 1),
-    n=st.integers(1, 120),
+    n=st.integers(1, 150),
     size=st.sampled_from([1.0, 10.0, 500.0]),
-    layout=st.sampled_from(["uniform", "cluster", "lattice"]),
-    cell=st.floats(0.01, 2.0),
+    layout=st.sampled_from(["uniform", "cluster", "lattice", "edges"]),
     radius=st.floats(0.0, 1.5),
-    chunk=st.sampled_from([7, 64, 1 << 16]),
+    wider=st.sampled_from([1.0, 1.7, 40.0]),
 )
-def test_grid_agrees_with_brute_force(seed, n, size, layout, cell, radius, chunk):
-    old = G.CHUNK
-    G.CHUNK = chunk
-    try:
-        x, y = points(seed, n, size, layout)
-        grid = G.Grid(x, y, size, cell * size)
-        d2 = brute_d2(x, y)
-        everyone = np.arange(n)
-        r = radius * size
-        # nearest, unlimited and limited
-        j, got = G.nearest(grid, everyone, np.inf, 1.5 * size)
-        if n > 1:
-            want = d2.min(axis=1)
-            np.testing.assert_array_equal(got, want)
-            assert np.all(d2[everyone, j] == want)  # a nearest one, ties any
+def test_grid_agrees_with_brute_force(seed, n, size, layout, radius, wider):
+    x, y = points(seed, n, size, layout)
+    r = radius * size
+    grid = G.Grid(x, y, size, r * wider)
+    assert grid.cell >= r or grid.nc <= 2
+    d2 = brute_d2(x, y)
+    # nearest, unlimited and limited: the exact index (ties to the lower one)
+    for limit in (np.inf, r, 0.3 * r):
+        j, got = G.nearest(grid, limit)
+        want_j, want = brute_nearest(d2, np.float32(limit * limit))
+        np.testing.assert_array_equal(j, want_j)
+        np.testing.assert_array_equal(got, want)
+    # senses: crowd within r, nearest within a sight of 2r
+    count, cx, cy, j = G.senses(grid, r, 2 * r)
+    got = G.distance2(grid, j)
+    r2 = np.float32(r * r)
+    inside = d2 <= r2
+    np.testing.assert_array_equal(count, inside.sum(axis=1))
+    want_j, want = brute_nearest(d2, np.float32(4 * r * r))
+    np.testing.assert_array_equal(j, want_j)
+    np.testing.assert_array_equal(got, want)
+    for i in range(n):
+        k = np.flatnonzero(inside[i])
+        if k.size:  # float64 sums of float32 values: exact, in any order
+            assert cx[i] == x[k].astype(np.float64).sum() / k.size
+            assert cy[i] == y[k].astype(np.float64).sum() / k.size
         else:
-            assert j[0] == -1 and got[0] == np.inf
-        j, got = G.nearest(grid, everyone, r, 1.5 * size)
-        r2 = np.float32(r * r)
-        has = (d2 <= r2).any(axis=1) if n > 1 else np.zeros(1, bool)
-        # a boundary a float32 rounding away may go either way
-        edge = (np.abs(d2 - r2) <= 1e-5 * max(r2, 1e-30)).any(axis=1)
-        assert np.all((j >= 0)[~edge] == has[~edge])
-        found = j >= 0
-        if found.any():
-            np.testing.assert_array_equal(got[found], d2.min(axis=1)[found])
-        # crowd: count and centroid
-        count, cx, cy = G.crowd(grid, everyone, r)
-        inside = d2 <= r2
-        ok = ~edge
-        np.testing.assert_array_equal(count[ok], inside.sum(axis=1)[ok])
-        some = ok & (count > 0)
-        for i in np.flatnonzero(some)[:20]:
-            k = np.flatnonzero(inside[i])
-            assert cx[i] == pytest.approx(x[k].astype(float).mean(), abs=1e-4 * size)
-            assert cy[i] == pytest.approx(y[k].astype(float).mean(), abs=1e-4 * size)
-        # close pairs (strict), each once
-        i, jj, _pd2 = G.close_pairs(grid, everyone, r)
-        got_pairs = {
-            (min(a, b), max(a, b)) for a, b in zip(i.tolist(), jj.tolist(), strict=True)
-        }
-        assert len(got_pairs) == i.size
-        a, b = np.nonzero(np.triu(d2 < r2, 1))
-        assert got_pairs == set(zip(a.tolist(), b.tolist(), strict=True))
-    finally:
-        G.CHUNK = old
+            assert np.isnan(cx[i]) and np.isnan(cy[i])
+    c2, x2, _y2 = G.crowd(grid, r)
+    np.testing.assert_array_equal(c2, count)
+    np.testing.assert_array_equal(x2, cx)
+    # close pairs (strict), each once, i < j
+    i, jj, pd2 = G.close_pairs(grid, r)
+    assert np.all(i < jj)
+    got_pairs = set(zip(i.tolist(), jj.tolist(), strict=True))
+    assert len(got_pairs) == i.size
+    a, b = np.nonzero(np.triu(d2 < r2, 1))
+    assert got_pairs == set(zip(a.tolist(), b.tolist(), strict=True))
+    np.testing.assert_array_equal(pd2, d2[i, jj])
 
 
-def test_query_subsets_and_moved_positions():
-    """Pairs with one end in the query set are found once; distances may be read at
-    positions within D of the binned ones, searching 2 D further."""
+def test_close_pairs_among_a_subset_lead_with_the_subset():
     rng = np.random.default_rng(0)
     x, y = (rng.uniform(0, 50, 400).astype(np.float32) for _ in range(2))
     grid = G.Grid(x, y, 50.0, 3.0)
-    mx = np.clip(x + rng.uniform(-0.5, 0.5, 400).astype(np.float32), 0, 50)
-    my = np.clip(y + rng.uniform(-0.5, 0.5, 400).astype(np.float32), 0, 50)
     q = np.flatnonzero(rng.random(400) < 0.3)
-    i, j, _ = G.close_pairs(grid, q, 1.0, at=(mx, my), reach=1.0 + 2 * 0.75)
-    d2 = brute_d2(mx, my)
-    a, b = np.nonzero(d2 < 1.0)
-    inq = np.isin(a, q) | np.isin(b, q)
-    want = {(min(u, v), max(u, v)) for u, v in zip(a[inq], b[inq], strict=True)}
+    i, j, _ = G.close_pairs(grid, 3.0, among=q)
+    inq = np.isin(np.arange(400), q)
+    assert inq[i].all()
+    both = inq[j]
+    assert np.all(i[both] < j[both])
+    d2 = brute_d2(x, y)
+    a, b = np.nonzero(np.triu(d2 < 9.0, 1))
+    sel = inq[a] | inq[b]
+    want = set(zip(a[sel].tolist(), b[sel].tolist(), strict=True))
     got = {(min(u, v), max(u, v)) for u, v in zip(i.tolist(), j.tolist(), strict=True)}
     assert got == want and len(got) == i.size
+
+
+def test_a_radius_wider_than_the_cells_is_refused():
+    x = np.zeros(1000, np.float32)
+    grid = G.Grid(x, x, 100.0, 1.0)
+    assert grid.cell < 5.0
+    with pytest.raises(ValueError, match="wider than the grid's cells"):
+        G.senses(grid, 5.0, 10.0)
+    with pytest.raises(ValueError, match="wider than the grid's cells"):
+        G.close_pairs(grid, 5.0)
 
 
 def test_overlapping_pair_and_sparse_worlds():
@@ -120,44 +142,141 @@ def test_overlapping_pair_and_sparse_worlds():
     # two points in opposite corners of a big arena: still each other's nearest
     x = np.array([0.0, 1000.0], np.float32)
     grid = G.Grid(x, x.copy(), 1000.0, 0.5)
-    j, d2 = G.nearest(grid, np.arange(2), np.inf, 1500.0)
+    j, d2 = G.nearest(grid)
     assert j.tolist() == [1, 0] and d2[0] == np.float32(2e6)
+    # a lone point has no nearest and no crowd
+    grid = G.Grid(x[:1], x[:1], 1000.0, 5.0)
+    count, cx, _, j = G.senses(grid, 5.0, np.inf)
+    assert count[0] == 0 and np.isnan(cx[0]) and j[0] == -1
 
 
-def test_a_jam_in_one_cell_is_chunked():
-    """10,000 points on one spot: memory stays in chunks and the answers exact."""
+def test_a_jam_in_one_cell():
+    """10,000 points on two spots a hair apart: exact answers, no n x n memory."""
     n = 10_000
     x = np.full(n, 5.0, np.float32)
     x[::2] = 5.001
     y = np.full(n, 5.0, np.float32)
     grid = G.Grid(x, y, 10.0, 1.0)
-    count, _cx, _ = G.crowd(grid, np.arange(0, n, 997), 0.5)
+    assert grid.occupancy().min() == n
+    count, _cx, _, j = G.senses(grid, 0.5, np.inf)
     assert np.all(count == n - 1)
-    _j, d2 = G.nearest(grid, np.arange(0, n, 997), np.inf, 15.0)
-    assert np.all(d2 == 0)
+    assert np.all(G.distance2(grid, j) == 0)
+    # the nearest of each point is the lowest other index on its own spot
+    assert j[0] == 2 and j[1] == 3 and j[2] == 0 and j[3] == 1
 
 
-@pytest.mark.parametrize("layout", ["uniform", "cluster", "lattice"])
-def test_senses_both_paths_agree_with_brute_force(layout):
-    """senses() answers sparse cells from pairs and full cells from cell sums and
-    rings: both must give the brute-force crowd and nearest."""
-    for seed in range(4):
-        x, y = points(seed, 600, 40.0, layout)
-        grid = G.Grid(x, y, 40.0, 5.0 / 3)
-        cid = grid._cy * grid.nc + grid._cx
-        occ = np.bincount(cid, minlength=grid.nc**2)[cid]
-        assert (occ >= G.DENSE_CELL).any() or layout == "uniform"
-        count, cx, cy, j, d2 = G.senses(grid, np.arange(600), 5.0, 12.0, 60.0)
-        bd2 = brute_d2(x, y)
-        r2 = np.float32(25.0)
-        edge = (np.abs(bd2 - r2) <= 1e-4).any(axis=1)
-        inside = bd2 <= r2
-        np.testing.assert_array_equal(count[~edge], inside.sum(axis=1)[~edge])
-        for i in np.flatnonzero(~edge & (count > 0))[:50]:
-            k = np.flatnonzero(inside[i])
-            assert cx[i] == pytest.approx(x[k].astype(float).mean(), abs=1e-3)
-            assert cy[i] == pytest.approx(y[k].astype(float).mean(), abs=1e-3)
-        want = bd2.min(axis=1)
-        seen = want <= np.float32(144.0)
-        np.testing.assert_array_equal(j >= 0, seen)
-        np.testing.assert_array_equal(d2[seen], want[seen])
+def test_occupancy_and_rank():
+    x, y = points(3, 300, 40.0, "cluster")
+    grid = G.Grid(x, y, 40.0, 2.0)
+    scale = grid.nc / grid.size
+    cid = np.clip((y.astype(np.float64) * scale).astype(int), 0, grid.nc - 1) * grid.nc
+    cid += np.clip((x.astype(np.float64) * scale).astype(int), 0, grid.nc - 1)
+    np.testing.assert_array_equal(grid.occupancy(), np.bincount(cid)[cid])
+    np.testing.assert_array_equal(grid.order[grid.rank], np.arange(300))
+    # sorted by cell, then by index (a stable sort)
+    np.testing.assert_array_equal(grid.order, np.argsort(cid, kind="stable"))
+
+
+def reference_resolve(world, x0, y0, x, y):
+    """The bodies rule of ``ForagingWorld._resolve_bodies`` written plainly: every
+    pair of agents (no grid, no lists), numpy passes, the same float32 and float64
+    steps. The compiled kernel must give the same bits."""
+    from hfa_marl.envs.world import _MAX_FIX_PASSES, COLLISION_ROUNDS, min_distance
+
+    cfg = world.config
+    r = cfg.agent_radius
+    x, y = x.copy(), y.copy()
+    n = len(x)
+    pi, pj = np.triu_indices(n, 1)
+    m = np.float32(r)
+    size = np.float32(cfg.arena_size)
+    lo_x, hi_x = np.maximum(x - m, 0), np.minimum(x + m, size)
+    lo_y, hi_y = np.maximum(y - m, 0), np.minimum(y + m, size)
+    obstacles = world.obstacles.astype(np.float64)
+    two_r2 = np.float32((2.0 * r) ** 2)
+    target = np.float32(2.0 * r * (1 + 1e-4))
+    for _ in range(COLLISION_ROUNDS):
+        ux, uy = x[pi] - x[pj], y[pi] - y[pj]
+        d2 = ux * ux + uy * uy
+        disp = (x != x0) | (y != y0)
+        k = np.flatnonzero((d2 < two_r2) & (disp[pi] | disp[pj]))
+        if k.size == 0:
+            break
+        i, j, ux, uy = pi[k], pj[k], ux[k], uy[k]
+        d = np.sqrt(d2[k])
+        same = d == 0
+        ux[same] = x0[i[same]] - x0[j[same]]
+        uy[same] = y0[i[same]] - y0[j[same]]
+        d[same] = np.hypot(ux[same], uy[same])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            push = np.where(d > 0, (target - d) / (2 * d), 0).astype(np.float32)
+        ends = np.concatenate([i, j])
+        px = np.bincount(ends, np.concatenate([ux * push, -ux * push]), minlength=n)
+        py = np.bincount(ends, np.concatenate([uy * push, -uy * push]), minlength=n)
+        who = np.unique(ends)
+        nx = np.clip(x[who] + px[who].astype(np.float32), lo_x[who], hi_x[who])
+        ny = np.clip(y[who] + py[who].astype(np.float32), lo_y[who], hi_y[who])
+        bad = np.zeros(who.size, bool)
+        for ox, oy, orad in obstacles:
+            bad |= (nx.astype(np.float64) - ox) ** 2 + (
+                ny.astype(np.float64) - oy
+            ) ** 2 < orad * orad
+        x[who[~bad]] = nx[~bad]
+        y[who[~bad]] = ny[~bad]
+    lim = np.float32(min_distance(r) ** 2)
+    for _ in range(_MAX_FIX_PASSES):
+        dx, dy = x[pi] - x[pj], y[pi] - y[pj]
+        disp = (x != x0) | (y != y0)
+        k = np.flatnonzero((dx * dx + dy * dy < lim) & (disp[pi] | disp[pj]))
+        if k.size == 0:
+            return x, y
+        back = np.concatenate([pi[k], pj[k]])
+        back = back[disp[back]]
+        x[back], y[back] = x0[back], y0[back]
+    return x0.copy(), y0.copy()
+
+
+@pytest.mark.parametrize(
+    "n, size, radius, obstacles, spread",
+    [
+        (300, 30.0, 0.5, 0, 1.0),  # crowded: many pushes, some sent back
+        (400, 40.0, 0.6, 2, 1.0),  # with obstacles
+        (300, 30.0, 0.5, 0, 0.0),  # neighbours proposing the same spot
+        (52, 12.0, 0.6, 0, 1.0),  # a jam: rounds leave overlaps, fix passes
+    ],
+)
+def test_bodies_kernel_matches_the_plain_rule(n, size, radius, obstacles, spread):
+    from hfa_marl.envs import ForagingWorld
+
+    world = ForagingWorld(
+        n_agents=n,
+        arena_size=size,
+        agent_radius=radius,
+        n_obstacles=obstacles,
+        n_food_patches=2,
+        obstacle_radius=3.0,
+        patch_radius=1.5,
+        station_radius=2.0,
+    )
+    for seed in range(3):
+        world.reset(seed)
+        x0, y0 = (a.copy() for a in world.positions.T.astype(np.float32))
+        rng = np.random.default_rng(seed)
+        step = rng.uniform(-1, 1, (2, n)).astype(np.float32) * spread
+        still = rng.random(n) < 0.3
+        step[:, still] = 0
+        x = np.clip(x0 + step[0], 0, np.float32(size))
+        y = np.clip(y0 + step[1], 0, np.float32(size))
+        if spread == 0:  # neighbours proposing the very same spot (their midpoint)
+            d2 = brute_d2(x0, y0)
+            for i in range(0, n, 2):
+                j = int(np.argmin(d2[i]))
+                if d2[i, j] < 1.0:
+                    x[i] = x[j] = (x0[i] + x0[j]) / 2
+                    y[i] = y[j] = (y0[i] + y0[j]) / 2
+                    d2[:, [i, j]] = np.inf
+        want = reference_resolve(world, x0, y0, x, y)
+        got_x, got_y = x.copy(), y.copy()
+        world._resolve_bodies(x0, y0, got_x, got_y)
+        np.testing.assert_array_equal(got_x, want[0])
+        np.testing.assert_array_equal(got_y, want[1])
