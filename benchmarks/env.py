@@ -130,15 +130,37 @@ def bench_interaction(quick: bool) -> list[tuple[str, int, float]]:
         ("sense_agents", {"sense_agents": True, "crowd_radius": 5.0}),
         ("bodies + sense_agents + sight", INTERACT),
     ]
-    rates = {}
+    # Interleaved: the three worlds take turns, a few steps each, over several
+    # rounds, and each reports its median round, so that a burst of load on a
+    # shared machine lands on all three rather than on whichever ran then.
+    worlds, resets = {}, {}
     for name, kw in variants:
         w = ForagingWorld(n_agents=n, arena_size=size, **{**WORLD_KW, **kw})
-        rate, reset_s = step_rate(w, steps)
+        t0 = time.perf_counter()
+        w.reset(0)
+        resets[name] = time.perf_counter() - t0
+        worlds[name] = w
+    draws = np.random.default_rng(0).integers(0, 6, size=(steps + 2, n))
+    for w in worlds.values():  # warm-up (and numba's first calls)
+        w.step(draws[0])
+        w.step(draws[1])
+    per_round = max(1, steps // 5)
+    times: dict[str, list[float]] = {name: [] for name in worlds}
+    for r in range(5):
+        for name, w in worlds.items():
+            t0 = time.perf_counter()
+            for k in range(per_round):
+                w.step(draws[2 + (r * per_round + k) % steps])
+            times[name].append((time.perf_counter() - t0) / per_round)
+    rates = {}
+    for name in worlds:
+        rate = n / float(np.median(times[name]))
         rates[name] = rate
         rows.append((f"world.step, {name}", n, rate))
         print(
             f"  {name:32s} {n:>9,d} agents  {rate / 1e6:6.2f} M agent-steps/s  "
-            f"{n / rate * 1e3:7.1f} ms/step  (reset {reset_s:.2f} s)"
+            f"{n / rate * 1e3:7.1f} ms/step  (reset {resets[name]:.2f} s; median "
+            f"of 5 interleaved rounds of {per_round})"
         )
     ratio = rates["plain"] / rates["bodies + sense_agents + sight"]
     print(

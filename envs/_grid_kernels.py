@@ -147,16 +147,17 @@ def crowd_nearest(order, xs, ys, bounds, nc, r2):  # pragma: no cover - compiled
 
 
 @_jit
-def _scan(p0, p1, q, xi, yi, xs, ys, order, l2, bd, bj):  # pragma: no cover
-    """Fold the run ``p0 .. p1`` of sorted points into the nearest so far."""
+def _scan(p0, p1, me, xi, yi, xs, ys, order, l2, bd, bj):  # pragma: no cover
+    """Fold the run ``p0 .. p1`` of sorted points (but point ``me``, an original
+    index) into the nearest so far."""
     for p in range(p0, p1):
-        if p == q:
-            continue
         dx = xs[p] - xi
         dy = ys[p] - yi
         d2 = dx * dx + dy * dy
         if d2 <= l2:
             op = order[p]
+            if op == me:
+                continue
             if d2 < bd or (d2 == bd and op < bj):
                 bd = d2
                 bj = op
@@ -165,7 +166,7 @@ def _scan(p0, p1, q, xi, yi, xs, ys, order, l2, bd, bj):  # pragma: no cover
 
 @_jit
 def ring_nearest(
-    order, xs, ys, bounds, nc, size, rank, queries, l2, limit
+    order, xs, ys, bounds, nc, size, x, y, queries, l2, limit
 ):  # pragma: no cover
     """The nearest other point of each point ``queries`` (original indices) with
     ``d2 <= l2``: rings of cells outward from the point's own, until every point
@@ -178,9 +179,9 @@ def ring_nearest(
     scale = nc / size
     cell = size / nc
     for t in range(m):
-        q = rank[queries[t]]
-        xi = xs[q]
-        yi = ys[q]
+        q = queries[t]
+        xi = x[q]
+        yi = y[q]
         qx = min(max(int(np.float64(xi) * scale), 0), nc - 1)
         qy = min(max(int(np.float64(yi) * scale), 0), nc - 1)
         bd = inf
