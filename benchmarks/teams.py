@@ -36,8 +36,9 @@ agents (2 seeds, 1,000 ticks, ten times the food). The ratio's heat map goes to
 (``Team(squads, ..., share=True)``, :func:`hfa_marl.envs.coach.colony_runner`).
 **Hierarchy** (``--part hierarchy``): 10,000 agents in 100 squads of 100 led by
 ``forage-recruit``, 10 coordinators over 10 squads each (``share=True``): per tick,
-the controllers' time (sensing the teams, both levels of controller decisions)
-against the members' own decisions and the world step, timed apart.
+the controllers' time (sensing the teams and their targets, both levels of
+controller decisions, the command broadcast) against the members' own decisions
+and the world step, timed apart (:func:`hierarchy_timing` says what is where).
 
 Run: ``python benchmarks/teams.py`` (``--quick`` for 5 layouts of 300 ticks, and 4
 headline seeds, 1 grid seed, 1,000 ticks for the search study).
@@ -368,10 +369,25 @@ def hierarchy_timing(quick: bool = False, n_agents: int = 10_000,
     """Coordinators over ``per`` squads of ``squad`` agents each (``n_agents`` in
     all): squads led by ``forage-recruit``, each coordinator a controller that
     commands ``forage-recruit`` on its squads, ``Team(squads, ..., share=True)``
-    passing its team-food down. Per tick, the controllers' time (sensing both
-    levels' aggregates and team targets, the coordinators' and the squad
-    controllers' decisions) against the members' own decisions and the world's
-    step, timed apart."""
+    passing its team-food down. Per tick, timed apart:
+
+    * **members**: the members' own decisions, i.e. only the calls of the squads'
+      member runtimes (``VectorRuntime.step`` of each command behavior);
+    * **controllers**: everything else :meth:`TeamRunner.act_array` does, in four
+      parts: *sensing* (``Team.sense`` of both levels: the aggregates and done
+      fractions, the team targets: sensed positions, centroids, the nearest per
+      team, sharing down, each member's distance and angle to it, and the members'
+      rows with those columns), *coordinators* (their ``Group`` decisions),
+      *squad controllers* (the forage-recruit runtime over the squads) and
+      *command broadcast* (the rest of ``Team.command`` at both levels: issuing,
+      restarting members, routing actions; the remainder of ``act_array``);
+    * **world step**: ``ForagingWorld.step`` (its own observation pass included),
+      not part of the ratio.
+
+    The two buckets sum to the whole of ``act_array``, so nothing of the hierarchy
+    goes uncounted."""
+    import os
+
     from hfa_marl.envs.coach import colony_runner
 
     lib = search_library()
@@ -385,9 +401,7 @@ def hierarchy_timing(quick: bool = False, n_agents: int = 10_000,
                            stats=("mean", "max"))
     colony = runner.team
     squads = colony.world
-    clock = {"members": 0.0, "sense": 0.0, "top": 0.0, "command": 0.0}
-    orig_command, orig_sense = squads.command, colony.sense
-    orig_group = runner.group.act_array
+    clock = {"all": 0.0, "members": 0.0, "sense": 0.0, "top": 0.0, "squad": 0.0}
 
     def timed(key, fn):
         def call(*a):
@@ -397,34 +411,42 @@ def hierarchy_timing(quick: bool = False, n_agents: int = 10_000,
             return out
         return call
 
-    squads.command = timed("members", orig_command)  # the members' decisions
-    colony.sense = timed("sense", orig_sense)
-    runner.group.act_array = timed("top", orig_group)
-    colony.command = timed("command", colony.command)  # squad controllers + members
+    for key, team in (("members", squads), ("squad", colony)):
+        for rt in team._runtimes:
+            if rt is not None:
+                rt.step = timed(key, rt.step)
+    colony.sense = timed("sense", colony.sense)
+    runner.group.act_array = timed("top", runner.group.act_array)
+    act = timed("all", runner.act_array)
     obs = world.reset(0)
     runner.reset(0)
     step = 0.0
     t_all = time.perf_counter()
     for _ in range(ticks):
-        acts = runner.act_array(obs)
+        acts = act(obs)
         t = time.perf_counter()
         obs, *_ = world.step(acts)
         step += time.perf_counter() - t
     total = time.perf_counter() - t_all
     ms = 1000.0 / ticks
-    squad_ctrl = clock["command"] - clock["members"]
-    ctrl = clock["sense"] + clock["top"] + squad_ctrl
+    members = clock["members"]
+    ctrl = clock["all"] - members
+    broadcast = ctrl - clock["sense"] - clock["top"] - clock["squad"]
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     print(f"# two-level hierarchy: {n_agents} agents in {squads.n_teams} squads of "
           f"{squad} (forage-recruit), {colony.n_teams} coordinators over {per} "
           f"squads each (share=True); {ticks} ticks; deposited "
-          f"{world.food_ledger()['deposited']}")
+          f"{world.food_ledger()['deposited']}; load average {load}")
     print(f"controllers {ctrl * ms:.2f} ms/tick (sensing both levels "
           f"{clock['sense'] * ms:.2f}, coordinators {clock['top'] * ms:.2f}, squad "
-          f"controllers {squad_ctrl * ms:.2f}); members' own decisions "
-          f"{clock['members'] * ms:.2f} ms/tick; world step {step * ms:.2f} ms/tick;"
-          f" total {total * ms:.2f} ms/tick")
-    print(f"controllers / members = {ctrl / clock['members']:.2f}")
-    return {"controllers": ctrl, "members": clock["members"], "step": step}
+          f"controllers {clock['squad'] * ms:.2f}, command broadcast "
+          f"{broadcast * ms:.2f}); members' own decisions {members * ms:.2f} "
+          f"ms/tick; world step {step * ms:.2f} ms/tick; total {total * ms:.2f} "
+          f"ms/tick")
+    print(f"controllers / members = {ctrl / members:.2f}")
+    return {"controllers": ctrl, "members": members, "step": step,
+            "sense": clock["sense"], "broadcast": broadcast}
+
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -745,10 +745,12 @@ class ForagingWorld:
                     else np.ones(n, dtype=bool)
                 )
             )
-            pos[:] = (
-                self._patch_xy.T.take(self._near, axis=0) if len(self._amounts) else 0.0
-            )
-            pos[~ok] = 0.0
+            if len(self._amounts):
+                # one gather from the patches plus a zero row (for agents that sense
+                # none): a masked write over (n, 2) costs ten times as much
+                table = np.zeros((len(self._amounts) + 1, 2), dtype=np.float32)
+                table[:-1] = self._patch_xy.T
+                pos = table.take(np.where(ok, self._near, len(self._amounts)), axis=0)
             return pos, ok
         if target in ("nearest-agent", "crowd"):
             cache = getattr(self, "_agent_cache", None)
@@ -783,13 +785,17 @@ class ForagingWorld:
         pts = np.asarray(points, dtype=np.float32).reshape(n, 2)
         ok = np.asarray(valid, dtype=bool).reshape(n)
         x, y = self._pos
-        c = np.cos(self._h)
-        s = np.sin(self._h)
+        if self._stale:
+            c = np.cos(self._h)
+            s = np.sin(self._h)
+        else:  # the observation pass's, of the same headings
+            c, s = self._cos, self._sin
         dist = np.empty(n, dtype=np.float32)
         ang = np.empty(n, dtype=np.float32)
         _target(pts[:, 0], pts[:, 1], x, y, c, s, dist, ang)
-        dist[~ok] = self.no_food_distance
-        ang[~ok] = 0.0
+        if not ok.all():
+            dist[~ok] = self.no_food_distance
+            ang[~ok] = 0.0
         return dist, ang
 
     # ------------------------------------------------------------------- step

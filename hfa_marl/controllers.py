@@ -343,6 +343,7 @@ class Team:
         #: the team of each agent in :attr:`agents` (-1: an agent of the bottom world
         #: that a lower team holds but none of ours does)
         self._agent_team = self._teams_of_agents()
+        self._init_index()
         self.reset_members()
 
     # -- construction -------------------------------------------------------------
@@ -423,7 +424,6 @@ class Team:
                 kinds += [_CON, _TOR, _CAT]
         self.view_columns = (*self.member_columns, *extra)
         self._extra_kinds = tuple(kinds)
-        self._extra: np.ndarray | None = None
         self._sees = np.zeros((self.n_teams, len(self.targets)), dtype=bool)
 
     def _init_commands(self, commands: Sequence, library: Mapping[str, HFA] | None,
@@ -507,6 +507,37 @@ class Team:
         self._col_pos = np.asarray([pos[c] for c in col_of], dtype=np.intp)
         self._stats_needed = sorted(set(stat_of))
 
+    def _init_index(self) -> None:
+        """Index arrays a tick would otherwise re-derive, made once: our agents of
+        the bottom world (``_ta``) and their teams (``_tt``), each team's agent
+        count, a stable order of ``_ta`` by team (None: already in team order) and
+        whether ``_ta`` is every bottom row in order (then nothing is gathered)."""
+        team = self._agent_team
+        mine = team >= 0
+        self._ta = np.asarray(self.agents, dtype=np.intp)[mine]
+        self._tt = np.asarray(team[mine], dtype=np.intp)
+        self._tcount = np.bincount(self._tt, minlength=self.n_teams).astype(np.float64)
+        order = np.argsort(self._tt, kind="stable")
+        self._torder = None if np.array_equal(order, np.arange(len(order))) else order
+        #: where each team's run of ``_ta`` starts (when they are in team order)
+        self._tstarts = np.concatenate(
+            [[0], np.cumsum(self._tcount[:-1])]).astype(np.intp)
+        self._tmax = int(self._tcount.max()) if self.n_teams else 0
+        #: the first of each team's agents (a row of the bottom world)
+        first = np.zeros(self.n_teams, dtype=np.intp)
+        teams, at = np.unique(self._tt, return_index=True)
+        first[teams] = self._ta[at]
+        self._tfirst = first
+        #: teams are consecutive non-empty runs of ``_ta`` (``reduceat`` applies)
+        self._truns = self._torder is None and bool((self._tcount > 0).all())
+        n = getattr(self.bottom, "n_agents", None)
+        self._tall = isinstance(n, int | np.integer) and len(self._ta) == n and bool(
+            np.array_equal(self._ta, np.arange(n)))
+        #: per team target, what each bottom agent sees of it: (distance, angle,
+        #: valid), set by the targets pass of a tick
+        self._target_cols: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._view: np.ndarray | None = None  # the members' rows, reused a tick
+
     def _teams_of_agents(self) -> np.ndarray:
         if not isinstance(self.world, Team):
             return self.team_of
@@ -548,6 +579,7 @@ class Team:
                 rt.reset(agent_keys(self._rng, m))
         #: the command each team runs (index into ``commands``), -1 before the first
         self.current = np.full(self.n_teams, -1, dtype=np.int64)
+        self._in_use = [-1]  # np.unique(current): changes only when one is issued
         #: how many times each team has been issued each command
         self.issued = np.zeros((self.n_teams, len(self.commands)), dtype=np.int64)
         self._last = np.full(self.n_teams, self.idle, dtype=np.int64)
@@ -581,9 +613,7 @@ class Team:
         actions = np.full(bottom.n_agents, bottom.actions.index(IDLE), dtype=np.int64)
         actions[self.agents] = self.command(commands)
         obs, rewards, terms, truncs = bottom.step(actions)
-        team = self._agent_team
-        mine = team >= 0
-        who, t = self.agents[mine], team[mine]
+        who, t = self._ta, self._tt
         n = np.bincount(t, minlength=self.n_teams)
         reward = np.bincount(t, weights=np.asarray(rewards, np.float64)[who],
                              minlength=self.n_teams)
@@ -595,9 +625,16 @@ class Team:
     def member_done(self) -> np.ndarray:
         """(members,) bool: whose current command behavior has raised done."""
         out = np.zeros(len(self.members), dtype=bool)
-        mc = self.current[self.team_of]
-        for k in np.flatnonzero(np.bincount(mc + 1, minlength=1)[1:]).tolist():
-            rt = self._runtimes[k]
+        cur = self.current
+        used = self._in_use
+        if len(used) == 1:  # one command for all (the usual case): no masks
+            rt = self._runtimes[used[0]] if used[0] >= 0 else None
+            if rt is not None:
+                out[:] = rt.done[0]
+            return out
+        mc = cur.take(self.team_of)
+        for k in used:
+            rt = self._runtimes[k] if k >= 0 else None
             if rt is not None:
                 who = mc == k
                 out[who] = rt.done[0][who]
@@ -624,6 +661,22 @@ class Team:
                 f"got shape {rows.shape}"
             )
         self._rows = rows
+        starts = self._starts
+        out = np.empty((self.n_teams, len(self.columns)))
+        out[:, 0] = np.add.reduceat(self.member_done().astype(np.float64),
+                                    starts) / self.sizes
+        k = len(self.targets)
+        if len(self._used):
+            out[:, 1:len(self.columns) - k] = self._aggregates(rows)
+        if k:
+            out[:, len(self.columns) - k:] = self._sees
+        if self._target_cols:  # the members see the team targets too
+            self._rows = self._member_view(rows)
+        return out
+
+    def _aggregates(self, rows: np.ndarray) -> np.ndarray:
+        """(n_teams, aggregates) of the members' rows, one reduction per statistic
+        for all columns and teams."""
         x = rows[:, self._used].astype(np.float64)
         starts, sizes = self._starts, self.sizes[:, None]
         mats = np.empty((len(STATS), self.n_teams, x.shape[1]))
@@ -637,69 +690,125 @@ class Team:
             else:
                 mats[s] = np.add.reduceat((x > 0).astype(np.float64), starts,
                                           axis=0) / sizes
-        out = np.empty((self.n_teams, len(self.columns)))
-        out[:, 0] = np.add.reduceat(self.member_done().astype(np.float64),
-                                    starts) / self.sizes
-        k = len(self.targets)
-        out[:, 1:len(self.columns) - k] = mats[self._stat_of, :, self._col_pos].T
-        if k:
-            out[:, len(self.columns) - k:] = self._sees
-        if self._extra is not None:  # the members see the team targets too
-            self._rows = np.hstack([rows, self._extra[self.members]])
-        return out
+        return mats[self._stat_of, :, self._col_pos].T
+
+    def _member_view(self, rows: np.ndarray) -> np.ndarray:
+        """The members' rows followed by what they see of the team targets, written
+        into one column-major buffer kept across ticks: no stacking, and the
+        members' runtimes read its columns without copying them out again."""
+        m, c = rows.shape
+        shape = (m, c + 3 * len(self._target_cols))
+        # the columns' own precision (float32 for the foraging world): the runtimes
+        # compare float32 columns exactly as float64 ones (``_ceil32``)
+        dtype = np.result_type(rows.dtype, np.float32,
+                               *(col.dtype for cols in self._target_cols
+                                 for col in cols[:2]))
+        buf = self._view
+        if buf is None or buf.shape != shape or buf.dtype != dtype:
+            buf = self._view = np.empty(shape, dtype=dtype, order="F")
+        buf[:, :c] = rows
+        sel = None if self._all_rows else self.members
+        j = c
+        for cols in self._target_cols:
+            for col in cols:
+                buf[:, j] = col if sel is None else col[sel]
+                j += 1
+        return buf
 
     def _compute_targets(self, obs: np.ndarray) -> None:
         """Each team target of each team, and what each member sees of it."""
         if not self.targets:
             return
         bottom = self.bottom
-        n = bottom.n_agents  # type: ignore[attr-defined]
-        agents, team = np.asarray(self.agents), self._agent_team
-        mine = team >= 0
-        a, t = agents[mine], team[mine]
         cols = []
         for j, (name, sensed) in enumerate(self.targets.items()):
             if self._shared is not None and name in self._shared:
                 xy, valid = self._shared[name]
-                sees = np.bincount(t, weights=valid[a], minlength=self.n_teams) > 0
+                # what the upper team built is the same for all its agents, and a
+                # team of ours lies inside one upper team: one agent says it
+                sees = valid.take(self._tfirst)
             else:
-                xy, valid, sees = self._team_target(bottom, sensed, a, t, n)
+                xy, valid, sees = self._team_target(bottom, sensed)  # type: ignore
             self._sees[:, j] = sees
             if self.share:
                 self.world._shared[name] = (xy, valid)  # type: ignore[union-attr]
             if not isinstance(self.world, Team):
                 dist, ang = bottom.relative(xy, valid)  # type: ignore[attr-defined]
-                cols += [dist, ang, valid.astype(np.float64)]
-        if cols:
-            self._extra = np.column_stack(cols)
+                cols.append((dist, ang, valid))
+        self._target_cols = cols
 
-    def _team_target(self, bottom: Spatial, sensed: str, a: np.ndarray,
-                     t: np.ndarray, n: int
+    def _team_target(self, bottom: Spatial, sensed: str
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Of the targets the team's agents sense, the one nearest to the team's
-        centroid: its position for every agent of the team (``xy``, (n, 2)),
-        whether the team sees one (``valid`` per agent, ``sees`` per team)."""
+        centroid (ties: the agent first in :attr:`agents`): its position for every
+        agent of the team (``xy``, (n, 2)), whether the team sees one (``valid`` per
+        agent, ``sees`` per team). One pass over all teams: centroids by
+        :meth:`_team_sums`, the nearest by a min per team over the sensing agents
+        in team order (no sort a tick)."""
+        n = int(bottom.n_agents)  # type: ignore[attr-defined]
+        a, t, nt, every = self._ta, self._tt, self.n_teams, self._tall
         pos, ok = bottom.target_positions(sensed)
+        pos, ok = np.asarray(pos), np.asarray(ok, dtype=bool)
         me = np.asarray(bottom.positions)
-        count = np.bincount(t, minlength=self.n_teams).astype(np.float64)
-        cx = np.bincount(t, weights=me[a, 0], minlength=self.n_teams) / count
-        cy = np.bincount(t, weights=me[a, 1], minlength=self.n_teams) / count
-        cand = np.flatnonzero(np.asarray(ok)[a])  # only the agents that see one
-        best = np.zeros((self.n_teams, 2))
-        sees = np.zeros(self.n_teams, dtype=bool)
+        if not every:
+            me = me.take(a, axis=0)
+        centre = self._team_sums(me) / self._tcount[:, None]
+        oka = ok if every else ok[a]
+        order = self._torder  # candidates in team order, then in agents' order
+        cand = np.flatnonzero(oka) if order is None else order[oka[order]]
+        # positions as sensed (float32 stays float32: exact, and what relative uses)
+        best = np.zeros((nt, 2), dtype=np.result_type(pos.dtype, np.float32))
+        sees = np.zeros(nt, dtype=bool)
         if len(cand):
             tc = t[cand]
-            p = np.asarray(pos, dtype=np.float64)[a[cand]]
-            d = np.hypot(p[:, 0] - cx[tc], p[:, 1] - cy[tc])
-            order = np.lexsort((d, tc))  # by team, nearest first
-            first = order[np.r_[True, tc[order][1:] != tc[order][:-1]]]
+            p = pos.take(cand if every else a[cand], axis=0).astype(np.float64)
+            off = p - centre.take(tc, axis=0)
+            d = np.hypot(off[:, 0], off[:, 1])
+            change = np.empty(len(tc), dtype=bool)  # where a team's run starts
+            change[0] = True
+            np.not_equal(tc[1:], tc[:-1], out=change[1:])
+            seg = np.flatnonzero(change)
+            if np.isfinite(d).all():
+                dmin = np.minimum.reduceat(d, seg)
+                hit = np.flatnonzero(d == dmin[np.cumsum(change) - 1])
+                first = hit[np.searchsorted(hit, seg)]  # the first nearest a team
+            else:  # NaN distances sort last, as a lexsort puts them
+                by = np.lexsort((d, tc))
+                first = by[np.r_[True, tc[by][1:] != tc[by][:-1]]]
             best[tc[first]] = p[first]
             sees[tc[first]] = True
-        xy = np.zeros((n, 2))
+        if every:  # column-major: ``relative`` reads x and y as columns
+            xy = np.empty((n, 2), dtype=best.dtype, order="F")
+            np.take(best[:, 0], t, out=xy[:, 0])
+            np.take(best[:, 1], t, out=xy[:, 1])
+            return xy, sees.take(t), sees
+        xy = np.zeros((n, 2), dtype=best.dtype)
         valid = np.zeros(n, dtype=bool)
-        xy[a] = best[t]
-        valid[a] = sees[t]
+        xy[a] = best.take(t, axis=0)
+        valid[a] = sees.take(t)
         return xy, valid, sees
+
+    def _team_sums(self, v: np.ndarray) -> np.ndarray:
+        """(n_teams, 2) float64 sums of the rows of ``v`` (one per agent of ``_ta``)
+        by team, equal bit for bit to summing each team's rows in order from 0.0
+        (``np.bincount`` with weights, the reference). One ``add.reduceat`` when the
+        agents are in team order and the sum is exact whatever the order: float32
+        values are multiples of ``2**(e - 23)`` for ``e`` the exponent of the
+        smallest nonzero magnitude, so every partial sum of a team is exactly a
+        float64 when ``team size * largest magnitude < 2**29 * smallest``
+        (positions in an arena: always but within ~1e-3 of an axis). Otherwise,
+        or for other dtypes, the sequential ``bincount``."""
+        t, nt = self._tt, self.n_teams
+        if self._truns and v.dtype == np.float32 and len(v):
+            mag = np.abs(v)
+            low = self._tmax * float(mag.max()) / 2.0**29  # smallest allowed
+            if not (mag <= low).any() or low == 0.0 or not (
+                    (mag <= low) & (mag > 0)).any():  # zeros are multiples of all
+                if np.isfinite(low):
+                    return np.add.reduceat(v, self._tstarts, axis=0,
+                                           dtype=np.float64)
+        return np.stack([np.bincount(t, weights=v[:, 0], minlength=nt),
+                         np.bincount(t, weights=v[:, 1], minlength=nt)], axis=1)
 
     def command(self, commands: Sequence[int] | np.ndarray) -> np.ndarray:
         """Apply one controller action per team (indices into ``actions``) and
@@ -726,13 +835,20 @@ class Team:
                 if rt is not None:
                     who = np.flatnonzero(hit & (mc == k))
                     _restart(rt, who, agent_keys(self._rng, len(who)))
-        mc = self.current[self.team_of]
-        out = np.full(len(self.members), self._member_idle, dtype=np.int64)
-        for k in np.unique(mc).tolist():
+            self._in_use = np.unique(self.current).tolist()  # per team, not member
+        cur = self.current
+        used = self._in_use
+        mc = None if len(used) == 1 else cur.take(self.team_of)
+        rt = self._runtimes[used[0]] if mc is None and used[0] >= 0 else None
+        if rt is not None:  # one behavior for every member: its actions as they are
+            out = rt.step(rows).astype(np.int64)
+            used = []
+        else:
+            out = np.full(len(self.members), self._member_idle, dtype=np.int64)
+        for k in used:
             if k < 0:
                 continue
-            whole = bool((mc == k).all())
-            who = None if whole else np.flatnonzero(mc == k)
+            who = None if mc is None else np.flatnonzero(mc == k)
             rt = self._runtimes[k]
             if rt is None:
                 out[slice(None) if who is None else who] = self._atomic[k]

@@ -1,0 +1,246 @@
+"""The team's fast paths agree with the simple versions they replaced: the team
+target (one pass over all teams instead of a lexsort), the shared ``sees``, the
+members' done flags and the members' rows with the team-target columns."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hfa_marl import load_library
+from hfa_marl.controllers import Team
+from hfa_marl.envs import ForagingWorld, Layout
+
+
+@pytest.fixture(scope="module")
+def lib():
+    return load_library()
+
+
+def _world(n: int, sight: float = 20.0) -> ForagingWorld:
+    layout = Layout(station=(50.0, 50.0),
+                    patches=((10.0, 10.0, 50), (90.0, 90.0, 50), (90.0, 10.0, 50),
+                             (10.0, 90.0, 50)))
+    return ForagingWorld(n_agents=n, sight_range=sight, layout=layout,
+                         max_cycles=10**6)
+
+
+def reference_team_target(team: Team, bottom, sensed: str):
+    """The team target as first written: lexsort by team then distance."""
+    n = bottom.n_agents
+    agents, t_all = np.asarray(team.agents), team._agent_team
+    mine = t_all >= 0
+    a, t = agents[mine], t_all[mine]
+    pos, ok = bottom.target_positions(sensed)
+    me = np.asarray(bottom.positions)
+    count = np.bincount(t, minlength=team.n_teams).astype(np.float64)
+    cx = np.bincount(t, weights=me[a, 0], minlength=team.n_teams) / count
+    cy = np.bincount(t, weights=me[a, 1], minlength=team.n_teams) / count
+    cand = np.flatnonzero(np.asarray(ok)[a])
+    best = np.zeros((team.n_teams, 2))
+    sees = np.zeros(team.n_teams, dtype=bool)
+    if len(cand):
+        tc = t[cand]
+        p = np.asarray(pos, dtype=np.float64)[a[cand]]
+        d = np.hypot(p[:, 0] - cx[tc], p[:, 1] - cy[tc])
+        order = np.lexsort((d, tc))
+        first = order[np.r_[True, tc[order][1:] != tc[order][:-1]]]
+        best[tc[first]] = p[first]
+        sees[tc[first]] = True
+    xy = np.zeros((n, 2))
+    valid = np.zeros(n, dtype=bool)
+    xy[a] = best[t]
+    valid[a] = sees[t]
+    return xy, valid, sees
+
+
+def _layouts(n: int, rng: np.random.Generator):
+    """Team splits: in order and all agents, shuffled, and some agents left out."""
+    perm = rng.permutation(n)
+    yield [range(0, n // 2), range(n // 2, n)]
+    yield [perm[:5].tolist(), perm[5:12].tolist(), perm[12:].tolist()]
+    yield [perm[3:9].tolist(), perm[12:14].tolist(), perm[20:].tolist()]
+
+
+def _agree(team: Team, world: ForagingWorld) -> None:
+    fast = team._team_target(world, "nearest-food")
+    ref = reference_team_target(team, world, "nearest-food")
+    assert np.array_equal(fast[0].astype(np.float64), ref[0])
+    assert np.array_equal(fast[1], ref[1])
+    assert np.array_equal(fast[2], ref[2])
+
+
+def test_team_target_agrees_with_the_lexsort_version(lib):
+    n = 30
+    world = _world(n)
+    rng = np.random.default_rng(3)
+    for teams in _layouts(n, rng):
+        team = Team(world, ["harvest"], teams=teams, library=lib)
+        for trial in range(15):
+            world.reset(trial)
+            world.place(np.arange(n), position=rng.uniform(0, 100, (n, 2)))
+            world.observe()
+            _agree(team, world)
+
+
+def test_team_target_ties_go_to_the_first_agent_as_before(lib):
+    """Two patches exactly as far from the centroid: the first sensing agent in
+    the team's order picks."""
+    n = 4
+    world = _world(n, sight=10.0)
+    for teams in ([[0, 1], [2, 3]], [[1, 0], [3, 2]]):
+        team = Team(world, ["harvest"], teams=teams, library=lib)
+        world.reset(0)
+        world.place(np.arange(n), position=[(12.0, 12.0), (88.0, 88.0),
+                                            (88.0, 12.0), (12.0, 88.0)])
+        world.observe()
+        _agree(team, world)
+        xy, _, _ = team._team_target(world, "nearest-food")
+        first = teams[0][0]
+        assert tuple(xy[0]) == ((10.0, 10.0) if first == 0 else (90.0, 90.0))
+
+
+def test_no_agent_sensing_food_gives_no_target(lib):
+    world = _world(6, sight=1.0)
+    team = Team(world, ["harvest"], teams=[[0, 1, 2], [3, 4, 5]], library=lib)
+    world.reset(0)
+    world.place(np.arange(6), position=[(50.0, 50.0)] * 6)
+    world.observe()
+    _agree(team, world)
+    assert not team._team_target(world, "nearest-food")[2].any()
+
+
+def test_target_positions_of_agents_that_sense_none_are_zero():
+    world = _world(20)
+    world.reset(1)
+    world.place(np.arange(20), position=np.random.default_rng(0).uniform(0, 100,
+                                                                         (20, 2)))
+    world.observe()
+    pos, ok = world.target_positions("nearest-food")
+    assert ok.any() and not ok.all()
+    assert np.array_equal(pos[~ok], np.zeros(((~ok).sum(), 2), dtype=np.float32))
+    assert np.array_equal(pos[ok], world.patch_centers[world._near[ok]])
+
+
+def test_shared_sees_done_flags_and_member_rows_agree(lib):
+    """A coordinator over squads (share=True) for some ticks: each tick the squads'
+    ``sees`` from the shared target, their done flags and the members' rows match
+    the simple formulas."""
+    from hfa_marl.envs.coach import colony_runner
+
+    n = 40
+    world = ForagingWorld(n_agents=n, sight_range=20.0, arena_size=100.0,
+                          n_food_patches=4, food_per_patch=300, max_cycles=10**6)
+    runner = colony_runner(lib, world, 5, 4)
+    squads = runner.team.world
+    obs = world.reset(0)
+    runner.reset(0)
+    for _ in range(60):
+        runner.team.sense(obs)  # as act_array does, checked before it runs
+        xy, valid = squads._shared["team-food"]
+        t = squads._agent_team
+        ref_sees = np.bincount(t, weights=valid[squads.agents],
+                               minlength=squads.n_teams) > 0
+        assert np.array_equal(squads._sees[:, 0], ref_sees)
+        mc = squads.current[squads.team_of]
+        done = np.zeros(len(squads.members), dtype=bool)
+        for k in set(mc.tolist()) - {-1}:
+            rt = squads._runtimes[k]
+            if rt is not None:
+                done[mc == k] = rt.done[0][mc == k]
+        assert np.array_equal(squads.member_done(), done)
+        dist, ang = world.relative(xy, valid)
+        ref_rows = np.hstack([obs, np.column_stack(
+            [dist, ang, valid.astype(np.float64)])[squads.members]])
+        assert np.array_equal(squads._rows.astype(np.float64), ref_rows)
+        obs, *_ = world.step(runner.act_array(obs))
+
+
+@pytest.mark.parametrize("scale", ["arena", "mixed", "tiny"])
+def test_team_sums_equal_the_sequential_bincount(lib, scale, monkeypatch):
+    """The reduceat path (taken when the sum is exact in any order) and the
+    bincount fallback both give the in-order float64 sums, bit for bit."""
+    n = 60
+    world = _world(n)
+    rng = np.random.default_rng(7)
+    for teams in ([range(0, 20), range(20, 50), range(50, 60)],
+                  [rng.permutation(n)[:30].tolist(), list(range(30, 31))]):
+        team = Team(world, ["harvest"], teams=teams, library=lib)
+        m = len(team._ta)
+        for _ in range(20):
+            v = rng.uniform(0, 1000, (m, 2))
+            if scale == "mixed":
+                v *= 10.0 ** rng.integers(-8, 2, (m, 2))
+            elif scale == "tiny":
+                v[rng.integers(0, m)] = (1e-30, 0.0)
+            v = v.astype(np.float32)
+            ref = np.stack([np.bincount(team._tt, weights=v[:, j],
+                                        minlength=team.n_teams) for j in (0, 1)], 1)
+            if scale == "arena" and team._torder is None:  # the reduceat path
+                with monkeypatch.context() as mp:
+                    mp.setattr(np, "bincount", None)
+                    assert np.array_equal(team._team_sums(v), ref)
+            assert np.array_equal(team._team_sums(v), ref)
+
+
+def test_the_hierarchy_benchmark_accounts_for_every_part(capsys):
+    """benchmarks/teams.py --part hierarchy at a small scale: the buckets are
+    timed, none negative (the broadcast is the remainder of act_array)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "teams.py"
+    spec = importlib.util.spec_from_file_location("_teams_benchmark", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = bench.hierarchy_timing(n_agents=200, squad=10, per=5, ticks=5)
+    assert out["members"] > 0 and out["sense"] > 0
+    assert out["broadcast"] >= 0 and out["controllers"] >= out["sense"]
+    assert "controllers / members" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("upper", [[[2, 0], [3, 1]], [[3], [0, 2]], [[1, 3, 0, 2]]])
+def test_team_target_of_a_coordinator_over_shuffled_squads(lib, upper):
+    """Upper teams listing their squads out of order (agents not in team order:
+    the stable order path) or leaving squads out (agents of no team)."""
+    n = 24
+    world = _world(n, sight=30.0)
+    squads = Team(world, ["harvest", "go-to__A__team-food"], library=lib,
+                  teams=[range(0, 6), range(6, 12), range(12, 18), range(18, 24)])
+    colony = Team(squads, ["harvest"], teams=upper, library=lib, share=True,
+                  aggregate=[], stats=())
+    assert colony._torder is not None or len(colony._ta) < n or len(upper) == 1
+    rng = np.random.default_rng(11)
+    for trial in range(20):
+        world.reset(trial)
+        world.place(np.arange(n), position=rng.uniform(0, 100, (n, 2)))
+        world.observe()
+        _agree(colony, world)
+        colony._compute_targets(world.observe())  # shares down, as sense does
+        squads._compute_targets(world.observe())
+        _, valid = squads._shared["team-food"]
+        ref = np.bincount(squads._agent_team, weights=valid[squads.agents],
+                          minlength=squads.n_teams) > 0
+        assert np.array_equal(squads._sees[:, 0], ref)
+        v = rng.uniform(0, 100, (len(colony._ta), 2)).astype(np.float32)
+        ref = np.stack([np.bincount(colony._tt, weights=v[:, j],
+                                    minlength=colony.n_teams) for j in (0, 1)], 1)
+        assert np.array_equal(colony._team_sums(v), ref)
+
+
+def test_relative_with_the_observation_pass_headings_is_the_same():
+    """``relative`` reuses the cos/sin of the last observation pass when the world
+    is fresh; the answer is the one computed from the headings."""
+    world = _world(50)
+    world.reset(2)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        world.step(rng.integers(0, 3, 50))
+        pts = rng.uniform(0, 100, (50, 2)).astype(np.float32)
+        valid = rng.random(50) < 0.8
+        fast = world.relative(pts, valid)
+        assert not world._stale
+        world._stale = True
+        slow = world.relative(pts, valid)
+        world._stale = False
+        assert np.array_equal(fast[0], slow[0]) and np.array_equal(fast[1], slow[1])
