@@ -15,8 +15,10 @@ Measures, in one process run:
 * 64 ten-agent episodes of the learned ``forage`` through
   ``evaluate(..., max_workers=0)`` in this process (which runs episodes that differ
   only by seed as one batch: one ``ArenaWorld`` of 64 arenas and one group over all
-  640 agents), beside the same 64 episodes run one by one with ``run_episode``
-  (records compared equal).
+  640 agents), each call timed whole, five calls, each right after three Mesa
+  blocks (the figure against Mesa is the median of those paired ratios: the
+  machine's speed drifts over seconds), beside the same 64 episodes run one by
+  one with ``run_episode`` (records compared equal).
 
 The machine is shared: the load average is printed at the start and the end, and the
 10-agent benchmarks are interleaved in blocks (medians, block spread in brackets).
@@ -225,18 +227,29 @@ def _each(fn, k: int) -> float:
 # ------------------------------------------------------------------ 64 episodes
 
 
-def many_episodes(ticks: int, n_eps: int) -> tuple[float, float, bool]:
-    """(agent-steps/s through evaluate, one by one, records equal)."""
+def many_episodes(ticks: int, n_eps: int, reps: int, mesa: MesaBench
+                  ) -> tuple[list[float], list[float], float, bool]:
+    """(agent-steps/s of each whole ``evaluate`` call, Mesa's agent-steps/s in the
+    blocks right before each call, one by one, records equal). Each call is timed
+    whole (library, compile, worlds, reset, ticks, records) and paired with Mesa
+    blocks run just before it: a shared machine's speed drifts over seconds, so
+    the figure is the median of the paired ratios."""
     kw = {"n_agents": N, "seeds": range(n_eps), "ticks": ticks}
-    t0 = time.perf_counter()
-    batched = evaluate("forage", **kw, max_workers=0, progress=False)
-    t_eval = time.perf_counter() - t0
+    steps = n_eps * N * ticks
+    rates, mesa_rates, runs = [], [], []
+    for _ in range(reps):
+        k = len(mesa.total)
+        for _ in range(3):
+            mesa.block()
+        mesa_rates.append(N / statistics.median(mesa.total[k:]))
+        t0 = time.perf_counter()
+        runs.append(evaluate("forage", **kw, max_workers=0, progress=False))
+        rates.append(steps / (time.perf_counter() - t0))
     t0 = time.perf_counter()
     single = [run_episode(e) for e in episodes("forage", **kw)]
     t_one = time.perf_counter() - t0
-    same = [_strip(r) for r in batched] == [_strip(r) for r in single]
-    steps = n_eps * N * ticks
-    return steps / t_eval, steps / t_one, same
+    same = all([_strip(r) for r in b] == [_strip(r) for r in single] for b in runs)
+    return rates, mesa_rates, steps / t_one, same
 
 
 def _strip(r: dict) -> dict:
@@ -287,14 +300,21 @@ def main(argv: list[str] | None = None) -> int:
 
     n_eps = 64
     ep_ticks = 200 if q else 1000
-    r_eval, r_one, same = many_episodes(ep_ticks, n_eps)
+    rates, mesa_rates, r_one, same = many_episodes(ep_ticks, n_eps, 1 if q else 5,
+                                                   base)
+    r_eval = statistics.median(rates)
+    pairs = [r / m for r, m in zip(rates, mesa_rates, strict=True)]
+    r2 = statistics.median(pairs)
     print(f"{n_eps} ten-agent episodes of {ep_ticks} ticks (learned forage, default "
           "world), in this process:")
-    print(f"  evaluate(max_workers=0): {r_eval:>12,.0f} agent-steps/s")
+    print(f"  evaluate(max_workers=0): {r_eval:>12,.0f} agent-steps/s  (median of "
+          f"{len(rates)} whole calls: {', '.join(f'{r:,.0f}' for r in rates)})")
     print(f"  one by one (run_episode): {r_one:>11,.0f} agent-steps/s  "
           f"(evaluate / one by one: {r_eval / r_one:.2f}x; records equal: {same})")
-    r2 = r_eval / r_mesa
-    print(f"  evaluate / Mesa: {r2:.2f}x (target >= 5x: "
+    print(f"  Mesa in 3 blocks right before each call: "
+          f"{', '.join(f'{m:,.0f}' for m in mesa_rates)} agent-steps/s")
+    print(f"  evaluate / Mesa: {r2:.2f}x, the median of the paired ratios "
+          f"{', '.join(f'{p:.2f}' for p in pairs)} (target >= 5x: "
           f"{'met' if r2 >= 5 else 'NOT met'})\n")
     print(_common.machine_line())
     return 0 if ratio >= 0.5 and r2 >= 5 and same else 1

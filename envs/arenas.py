@@ -24,8 +24,15 @@ from typing import Any
 
 import numpy as np
 
+from hfa_marl.envs import world as _world
 from hfa_marl.envs.config import ForagingConfig, draw_layout
-from hfa_marl.envs.world import _BELOW_PI32, PI32, ForagingWorld, _target
+from hfa_marl.envs.world import (
+    _BELOW_PI32,
+    PI32,
+    ForagingWorld,
+    _nearest,
+    _target,
+)
 
 __all__ = ["ArenaWorld", "arenas_supported"]
 
@@ -104,6 +111,8 @@ class ArenaWorld(ForagingWorld):
         self._amounts0 = np.array([[q[2] for q in lay.patches] for lay in layouts],
                                   dtype=np.int64).reshape(k_ar, p)
         self._amounts = self._amounts0.copy()
+        self._flat_base = a * p  # row of each agent's arena in (K * P) tables
+        self._kpxy = (self._kpx.reshape(-1), self._kpy.reshape(-1))
         self._obstacles = np.zeros((0, 3), dtype=np.float32)
         wps = np.array([[lay.waypoints[w] for w in self.waypoint_names]
                         for lay in layouts], dtype=np.float32).reshape(k_ar, -1, 2)
@@ -162,12 +171,61 @@ class ArenaWorld(ForagingWorld):
         n = len(x)
         p = self._amounts.shape[1]
         has = self._amounts > 0  # (K, P)
+        if n <= _world._BATCH_PATCHES and p <= 8:
+            # all patches in one pass of (P, n) arrays
+            d2 = np.subtract(x, self._apx)
+            d2 *= d2
+            tmp = np.subtract(y, self._apy)
+            tmp *= tmp
+            d2 += tmp
+            if not has.all():
+                d2 += self._empty_patches(has)
+            best, near = _nearest(d2)
+        else:
+            near, best = self._nearest_loop_arenas(x, y, has)
+        # an arena with no food left: every patch at inf, so near is 0 (an empty
+        # patch: nothing below), best is inf (nothing under, nothing seen)
+        self._near = near
+        r = np.float32(self._config.patch_radius)
+        self._under = best <= r * r
+        flat = self._flat_base + near
+        np.multiply(self._amounts.reshape(-1).take(flat), self._under, out=below,
+                    casting="unsafe")  # exact: small ints, or 0
+        kx, ky = self._kpxy
+        _target(kx.take(flat), ky.take(flat), x, y, c, s, dist, ang)
+        sight = self._config.sight_range
+        if math.isfinite(sight):  # inf (no food in the arena) is never in sight
+            self._seen = best <= np.float32(sight) ** 2
+        else:  # every agent of an arena with food
+            self._seen = has.any(axis=1).take(self.arena_of)
+        if not self._seen.all():
+            unseen = ~self._seen
+            dist[unseen] = self.no_food_distance
+            ang[unseen] = 0.0
+
+    def _empty_patches(self, has: np.ndarray) -> np.ndarray:
+        """(P, n) float32: +inf where the patch is empty in that agent's arena, else
+        0 (added to the squared distances); remade only when a patch empties."""
+        key = has.tobytes()
+        got = getattr(self, "_empty_cache", None)
+        if got is None or got[0] != key:
+            inf = np.where(has.T.take(self.arena_of, axis=1), np.float32(0),
+                           np.float32(np.inf)).astype(np.float32)
+            got = self._empty_cache = (key, inf)
+        return got[1]
+
+    def _nearest_loop_arenas(self, x: np.ndarray, y: np.ndarray, has: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """The nearest patch with food of each agent's arena and its squared
+        distance (inf, patch 0 where none), one patch at a time over n-long
+        buffers (many agents); :func:`~hfa_marl.envs.world._nearest`'s answer."""
+        n = len(x)
         best = np.full(n, np.inf, dtype=np.float32)
         near_f = np.zeros(n, dtype=np.float32)
         d2 = np.empty(n, dtype=np.float32)
         tmp = np.empty(n, dtype=np.float32)
         a = self.arena_of
-        for q in range(p):
+        for q in range(has.shape[1]):
             if not has[:, q].any():
                 continue
             np.subtract(x, self._apx[q], out=d2)
@@ -181,25 +239,7 @@ class ArenaWorld(ForagingWorld):
             tmp *= d2 < best
             near_f += tmp
             np.minimum(best, d2, out=best)
-        near = near_f.astype(np.intp)
-        none = ~has.any(axis=1)[a]  # arenas with no food left
-        near[none] = 0
-        self._near = near
-        r = np.float32(self._config.patch_radius)
-        self._under = best <= r * r
-        flat = a * p + near
-        np.multiply(self._amounts.astype(np.float32).ravel().take(flat), self._under,
-                    out=below)
-        _target(self._kpx.ravel().take(flat), self._kpy.ravel().take(flat), x, y, c,
-                s, dist, ang)
-        sight = self._config.sight_range
-        self._seen = ~none
-        if math.isfinite(sight):
-            self._seen = (best <= np.float32(sight) ** 2) & ~none
-        unseen = ~self._seen
-        dist[unseen] = self.no_food_distance
-        ang[unseen] = 0.0
-        below[none] = 0.0
+        return near_f.astype(np.intp), best
 
     # ------------------------------------------------------------------- load
     def _load(self, loaders: np.ndarray) -> None:

@@ -350,7 +350,7 @@ class ForagingEnv(ParallelEnv):
         other key is ignored with a warning (see :func:`_check_options`)."""
         _check_seed(seed)
         _check_options(options)
-        obs = np.ascontiguousarray(self.world.reset(seed))
+        obs = self.world.reset(seed)  # column-major: see step
         if seed is not None:
             # a stream of its own, independent of the world's default_rng(seed)
             self._np_random = np.random.default_rng(
@@ -382,9 +382,10 @@ class ForagingEnv(ParallelEnv):
         else:
             a = self._action_array(actions)
         obs, rewards, _, truncations = self.world.step(a)
-        obs = np.ascontiguousarray(obs)
         truncated = bool(truncations[0])
-        # the rows are views of obs; the dict carries obs for Group.act
+        # the rows are views of obs; the dict carries obs for Group.act. obs stays
+        # the world's column-major array (a row's values are strided): turning it
+        # rows-first cost a full copy a tick, and the group reads it column-wise
         obs_d = ArrayDict.of(agents, list(obs), obs, self)
         # rewards are mostly zero: copy a zero template, then set the few others
         paid = np.flatnonzero(rewards)

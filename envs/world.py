@@ -53,6 +53,18 @@ _EPS = 1e-4  # slack of obstacle ray hits, see ForagingWorld._obstacle_rays
 COLLISION_ROUNDS = 4
 #: Passes that put still-overlapping bodies back before all movers are put back.
 _MAX_FIX_PASSES = 32
+#: Up to this many agents, the observation pass works on (patches, n) and (rays, n)
+#: arrays, a handful of numpy calls in all; beyond, one patch or ray at a time
+#: over n-long buffers that stay in cache (same float32 operations, same bits).
+_BATCH_PATCHES = 4096
+_BATCH_RAYS = 4096
+#: The rows of [c, s, a, b, -c, -s, -a, -b] (a = (c - s) r, b = (c + s) r, r =
+#: sqrt(1/2)) that are each ray's direction (x and y), in RAYS order.
+_RAY_UX = np.array([0, 2, 3, 5, 1], dtype=np.intp)
+_RAY_UY = np.array([1, 3, 6, 0, 4], dtype=np.intp)
+#: The lowest set bit of each byte (0 for 0): the first patch at the minimum.
+_LOW_BIT = np.array([0] + [(b & -b).bit_length() - 1 for b in range(1, 256)],
+                    dtype=np.intp)
 _CAT = FeatureKind.CATEGORICAL.value
 _CON = FeatureKind.CONTINUOUS.value
 _TOR = FeatureKind.TOROIDAL.value
@@ -535,6 +547,37 @@ class ForagingWorld:
             self._seen = np.zeros(n, dtype=bool)
             return
         px, py = self._patch_xy
+        if n <= _BATCH_PATCHES and len(active) <= 8:
+            # few agents: all patches in one pass of (patches, n) arrays
+            d2 = np.subtract(x, px.take(active)[:, None])
+            d2 *= d2
+            tmp = np.subtract(y, py.take(active)[:, None])
+            tmp *= tmp
+            d2 += tmp
+            best, first = _nearest(d2)
+            near = active.take(first)
+        else:
+            near, best = self._nearest_loop(x, y, active)
+        self._near = near
+        r = np.float32(self._config.patch_radius)
+        self._under = best <= r * r
+        np.multiply(self._amounts.astype(np.float32).take(near), self._under, out=below)
+        _target(px.take(near), py.take(near), x, y, c, s, dist, ang)
+        sight = self._config.sight_range
+        if math.isfinite(sight):
+            # the nearest patch with food is the nearest seen one, if it is seen
+            self._seen = best <= np.float32(sight) ** 2
+            unseen = ~self._seen
+            dist[unseen] = self.no_food_distance
+            ang[unseen] = 0.0
+
+    def _nearest_loop(self, x: np.ndarray, y: np.ndarray, active: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The nearest of the ``active`` patches and its squared distance, one
+        patch at a time over n-long buffers (many agents: the arrays stay in
+        cache); :func:`_nearest`'s answer, bit for bit."""
+        n = len(x)
+        px, py = self._patch_xy
         best = np.empty(n, dtype=np.float32)
         near_f = np.full(n, active[0], dtype=np.float32)  # float32: SIMD-fast blends
         d2 = np.empty(n, dtype=np.float32)
@@ -553,19 +596,7 @@ class ForagingWorld:
             tmp *= d2 < best
             near_f += tmp
             np.minimum(best, d2, out=best)
-        near = near_f.astype(np.intp)
-        self._near = near
-        r = np.float32(self._config.patch_radius)
-        self._under = best <= r * r
-        np.multiply(self._amounts.astype(np.float32).take(near), self._under, out=below)
-        _target(px.take(near), py.take(near), x, y, c, s, dist, ang)
-        sight = self._config.sight_range
-        if math.isfinite(sight):
-            # the nearest patch with food is the nearest seen one, if it is seen
-            self._seen = best <= np.float32(sight) ** 2
-            unseen = ~self._seen
-            dist[unseen] = self.no_food_distance
-            ang[unseen] = 0.0
+        return near_f.astype(np.intp), best
 
     def _ray_columns(
         self,
@@ -582,6 +613,30 @@ class ForagingWorld:
         hx = half - x
         hy = half - y
         r2 = np.float32(math.sqrt(0.5))
+        if len(x) <= _BATCH_RAYS and len(out) == len(RAYS):
+            # few agents: every ray in one pass of (rays, n) arrays, the same
+            # float32 operations as the loop below (so the same bits)
+            u = np.empty((8, len(x)), dtype=np.float32)
+            u[0] = c
+            u[1] = s
+            np.subtract(c, s, out=u[2])
+            np.add(c, s, out=u[3])
+            u[2:4] *= r2
+            np.negative(u[:4], out=u[4:])  # -(a * b) is (-a) * b, exactly
+            ux = u.take(_RAY_UX, axis=0)
+            uy = u.take(_RAY_UY, axis=0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tx = np.copysign(half, ux)
+                tx += hx
+                tx /= ux
+                ty = np.copysign(half, uy)
+                ty += hy
+                ty /= uy
+                np.fmin(tx, ty, out=out)
+                np.fmin(out, cap, out=out)
+                if self._n_obstacles:
+                    self._obstacle_rays(x, y, c, s, out)
+            return
         tx = np.empty_like(x)
         ty = np.empty_like(x)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -821,16 +876,16 @@ class ForagingWorld:
         h += self._turn_table.take(a)
         h -= (h >= PI32) * _TWO_PI32
         h += (h < -PI32) * _TWO_PI32
-        np.clip(h, -PI32, _BELOW_PI32, out=h)
+        _clip(h, -PI32, _BELOW_PI32)
         # move forward (headings of movers did not change: cached cos/sin apply)
         mv = self._move_table.take(a)
         size = np.float32(cfg.arena_size)
         nx = self._cos * mv
         nx += x
-        np.clip(nx, 0, size, out=nx)
+        _clip(nx, np.float32(0), size)
         ny = self._sin * mv
         ny += y
-        np.clip(ny, 0, size, out=ny)
+        _clip(ny, np.float32(0), size)
         if self._n_obstacles:
             blocked = np.zeros(n, dtype=bool)
             d = np.empty(n, dtype=np.float32)
@@ -856,11 +911,15 @@ class ForagingWorld:
         )
         if loaders.size:
             self._load(loaders)
-        # unload inside the station
-        unloaded = stored * ((a == UNLOAD_FOOD) & self._inside)
-        stored -= unloaded
-        self._add_deposits(unloaded)
-        rewards = unloaded.astype(np.float32)
+        # unload inside the station (most ticks nobody does: nothing to count)
+        unload = (a == UNLOAD_FOOD) & self._inside
+        if unload.any():
+            unloaded = stored * unload
+            stored -= unloaded
+            self._add_deposits(unloaded)
+            rewards = unloaded.astype(np.float32)
+        else:
+            rewards = np.zeros(n, dtype=np.float32)
         # regrowth
         if cfg.regrowth > 0:
             self._regrow_acc += cfg.regrowth
@@ -967,7 +1026,9 @@ class ForagingWorld:
             bad = np.ones(n, dtype=bool)
         elif kind in "iu":
             bad = None
-            if n and (a.min() < 0 or a.max() >= len(ACTIONS)):
+            # one pass: as unsigned, a negative action is a huge one
+            u = a if kind == "u" else a.view(a.dtype.str.replace("i", "u"))
+            if n and np.maximum.reduce(u, axis=None) >= len(ACTIONS):
                 bad = (a < 0) | (a >= len(ACTIONS))
         elif kind == "f":
             with np.errstate(invalid="ignore"):
@@ -1033,3 +1094,25 @@ def _target(
     np.arctan2(ly, lx, out=ang)
     np.putmask(ang, ang >= PI32, -PI32)  # atan2 gives +pi for (+0, x<0): use -pi
     return dist
+
+
+def _clip(a: np.ndarray, lo: np.floating, hi: np.floating) -> None:
+    """``np.clip(a, lo, hi, out=a)`` as two ufunc calls (``np.clip``'s Python
+    wrapper costs more than both on small arrays). The bound goes first into
+    ``maximum``: -0.0 clipped at 0 gives +0.0 then, as ``np.clip`` does; NaN
+    stays NaN (``tests/test_speed_paths.py`` checks the bits)."""
+    np.maximum(lo, a, out=a)
+    np.minimum(a, hi, out=a)
+
+
+def _nearest(d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each column's minimum of ``d2`` (k, n), k <= 8, and the first row holding it
+    (as a loop keeping the earlier row on ties would): ``argmin`` along the short
+    axis costs several times more than these four passes."""
+    best = d2.min(axis=0)
+    at = np.equal(d2, best).view(np.uint8)
+    at *= _ROW_BITS[: len(d2)]
+    return best, _LOW_BIT.take(np.bitwise_or.reduce(at, axis=0))
+
+
+_ROW_BITS = (1 << np.arange(8, dtype=np.uint8))[:, None]

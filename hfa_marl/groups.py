@@ -36,6 +36,11 @@ def resolve_behavior(behavior: HFA | str, library: Mapping[str, HFA] | None) -> 
     )
 
 
+#: Up to this many agents an action dict is built afresh (a handful of numpy calls
+#: cost more than zipping the values in).
+_FRESH_DICT = 64
+
+
 class Group:
     """Runs ``behavior`` on ``agents`` of ``env`` (default: all of its agents).
 
@@ -182,9 +187,10 @@ class Group:
         """``{agent: action}`` for all agents, carrying ``actions``. Made from the
         last one this group returned when that one is untouched (its array still
         ours): a C-level copy, then only the agents whose action changed (about a
-        fifth a tick) are set."""
+        fifth a tick) are set; for a few agents a fresh dict is cheaper."""
         last = self._last
-        if (last is not None and last.array is self._last_actions
+        if (len(actions) > _FRESH_DICT and last is not None
+                and last.array is self._last_actions
                 and last.source is self._source and len(last) == len(actions)):
             d = ArrayDict(last)
             changed = np.flatnonzero(actions != self._last_actions)

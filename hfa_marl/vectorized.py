@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hfa_marl.angles import wrap_angle, wrap_angles
+from hfa_marl.angles import wrap_angles
 from hfa_marl.compiled import CompiledTree
 from hfa_marl.errors import GroundingError, ValidationError
 from hfa_marl.grounding import (
@@ -202,6 +202,16 @@ def _forest(trans: Sequence[Step]) -> Forest:
 _SCALAR = 32
 #: Up to this many agents, a node's tests run as one matrix operation.
 _SMALL = 256
+#: Up to this many agents, a node's tests on one column run as one binary search
+#: (``searchsorted`` into the column's thresholds); beyond, one test at a time
+#: (compares stream through memory; the search's branches do not).
+_BUCKETS = 1024
+#: ... and only for a node with a column of at least this many thresholds (+inf
+#: included: three one-sided tests make five).
+_BUCKET_MIN_EDGES = 5
+#: Rows-first observations are turned column-wise in blocks of this many rows
+#: (measured 2x faster than one ``take`` and a transposing copy).
+_ROWS_BLOCK = 8192
 #: Largest table of a bit-coded node (state bits + test bits); past it, the walk.
 _MAX_CODE_BITS = 16
 
@@ -273,9 +283,51 @@ def _bits(trans: Sequence[Step], forest: Forest, state_dtype: type) -> Bits | No
     s_bits = max(1, (k - 1).bit_length())
     if n_t + s_bits > _MAX_CODE_BITS:
         return None
-    size = k << n_t
-    leaf = np.empty(size, dtype=np.int64)
-    for s, (tree, off, _) in enumerate(trees):
+    leaf = _leaf_table([(tree, off) for tree, off, _ in trees], keys, n_t)
+    imp = forest.impure.take(leaf)
+    return Bits(
+        tests=tuple(tests),
+        code_dtype=np.uint8 if n_t + s_bits <= 8 else np.uint16,
+        next_state=forest.leaf_state.take(leaf).astype(state_dtype),
+        impure=imp if imp.any() else None,
+        leaf=leaf,
+    )
+
+
+def _leaf_table(trees: Sequence[tuple[CompiledTree | None, int]],
+                keys: Mapping[tuple[int, float, float], int], n_t: int) -> np.ndarray:
+    """The forest leaf reached from each (state, test bits) code: every code's walk
+    at once, one step per tree level (compiling a node with a dozen tests walked
+    thousands of codes one by one in Python: milliseconds a node).
+    :func:`_leaf_table_reference` is the same, code by code."""
+    codes = np.arange(1 << n_t, dtype=np.int64)
+    out = []
+    for tree, off in trees:
+        if tree is None:
+            out.append(np.full(len(codes), off, dtype=np.int64))
+            continue
+        feat = tree.feature
+        shift = np.array([n_t - 1 - keys[(f, lo, hi)] if f >= 0 else 0
+                          for f, lo, hi in zip(feat.tolist(), tree.lo.tolist(),
+                                               tree.hi.tolist(), strict=True)],
+                         dtype=np.int64)
+        i = np.zeros(len(codes), dtype=np.int64)
+        for _ in range(tree.depth):
+            inner = feat.take(i) >= 0
+            inside = (codes >> shift.take(i)) & 1
+            i = np.where(inner, np.where(inside == 1, tree.inside.take(i),
+                                         tree.outside.take(i)), i)
+        out.append(off + tree.leaf.take(i).astype(np.int64))
+    return np.concatenate(out)
+
+
+def _leaf_table_reference(trees: Sequence[tuple[CompiledTree | None, int]],
+                          keys: Mapping[tuple[int, float, float], int],
+                          n_t: int) -> np.ndarray:
+    """:func:`_leaf_table`, one code at a time (the plain walk it is tested
+    against)."""
+    leaf = np.empty(len(trees) << n_t, dtype=np.int64)
+    for s, (tree, off) in enumerate(trees):
         for c in range(1 << n_t):
             if tree is None:
                 leaf[(s << n_t) | c] = off
@@ -287,14 +339,44 @@ def _bits(trans: Sequence[Step], forest: Forest, state_dtype: type) -> Bits | No
                 inside = (c >> (n_t - 1 - j)) & 1
                 i = int(tree.inside[i] if inside else tree.outside[i])
             leaf[(s << n_t) | c] = off + int(tree.leaf[i])
-    imp = forest.impure.take(leaf)
-    return Bits(
-        tests=tuple(tests),
-        code_dtype=np.uint8 if n_t + s_bits <= 8 else np.uint16,
-        next_state=forest.leaf_state.take(leaf).astype(state_dtype),
-        impure=imp if imp.any() else None,
-        leaf=leaf,
-    )
+    return leaf
+
+
+def _bucket_plan(bits: Bits) -> list[tuple]:
+    """Per column the tests of ``bits`` read: its thresholds (sorted, +inf last) in
+    float64 and as float32 roundings up (:func:`_ceil32`), and for each bucket of
+    either (``searchsorted(..., side="right")``) the code bits of all its tests.
+    ``x >= v`` exactly when ``x``'s bucket is at least ``v``'s, ``x < v`` exactly
+    when it is below; NaN and +inf fall past the last threshold, where every
+    test is false, as ``lo <= x < hi`` is. The done flag: ``(None, extra if done,
+    bits if not done, None, None)``."""
+    n_t = len(bits.tests)
+    by: dict[tuple[int, bool], list[int]] = {}
+    for j, t in enumerate(bits.tests):
+        by.setdefault((t.read.source, t.read.toroidal), []).append(j)
+    out: list[tuple] = []
+    for (src, _), js in by.items():
+        tests = [bits.tests[j] for j in js]
+        w = [1 << (n_t - 1 - j) for j in js]
+        if src < 0:
+            on = sum(wj for wj, t in zip(w, tests, strict=True) if t.on_done)
+            off = sum(wj for wj, t in zip(w, tests, strict=True) if t.on_not_done)
+            out.append((None, on - off, off, None, None))
+            continue
+        plans = []
+        for f32 in (False, True):
+            cut = (lambda v: float(_ceil32(v))) if f32 else float
+            edges = np.array(sorted({cut(v) for t in tests for v in (t.lo, t.hi)}
+                                    | {np.inf}), dtype=np.float32 if f32
+                             else np.float64)
+            pat = np.zeros(len(edges) + 1, dtype=np.intp)
+            at = np.arange(len(edges) + 1)
+            for wj, t in zip(w, tests, strict=True):
+                lo, hi = np.searchsorted(edges, [cut(t.lo), cut(t.hi)], side="right")
+                pat += wj * ((at >= lo) & (at < hi))
+            plans += [edges, pat]
+        out.append((tests[0].read, *plans))
+    return out
 
 
 @dataclass(eq=False)
@@ -524,7 +606,7 @@ class VectorRuntime:
 
     # -- a handful of agents: the same tables, one agent at a time -----------------
 
-    def _scalar_plan(self) -> list[tuple] | None:
+    def _scalar_plan(self) -> tuple[list[tuple], list[int]] | None:
         """Per node, the tables of :class:`Bits` as Python lists (None: some node
         has no table or a hand-written transition; then numpy does it)."""
         key = tuple(id(nd.bits) for nd in self.nodes)
@@ -532,13 +614,26 @@ class VectorRuntime:
         if plan is not None and plan[0] == key:
             return plan[1]
         nodes = []
+        # the columns read as angles, wrapped once a tick for all agents (numpy's
+        # wrap gives wrap_angle's bits); a test reads its wrapped copy, appended
+        # to the agent's row after the world's columns
+        angles: list[int] = []
+        width = len(self.columns)
         for nd in self.nodes:
             b = nd.bits
             if b is None or nd.functions:
                 self._plans["scalar"] = (key, None)
                 return None
             f = nd.forest
-            tests = tuple((t.read.source, t.lo, t.hi, t.read.toroidal) for t in b.tests)
+            tests = []
+            for t in b.tests:
+                src = t.read.source
+                if t.read.toroidal and src >= 0:
+                    if src not in angles:
+                        angles.append(src)
+                    src = width + angles.index(src)
+                tests.append((src, t.lo, t.hi))
+            tests = tuple(tests)
             nodes.append((
                 tests,
                 b.next_state.tolist(),
@@ -551,19 +646,23 @@ class VectorRuntime:
                 nd.done_state,
                 nd.depth,
             ))
-        self._plans["scalar"] = (key, nodes)
-        return nodes
+        self._plans["scalar"] = (key, (nodes, angles))
+        return nodes, angles
 
-    def _scalar_step(self, plan: list[tuple], obs: np.ndarray) -> np.ndarray:
+    def _scalar_step(self, plan: tuple[list[tuple], list[int]], obs: np.ndarray
+                     ) -> np.ndarray:
         """:meth:`step` for all agents, agent by agent: the tick of
         :mod:`hfa_marl.runtime` over the compiled tables (same bits, same draws)."""
+        plan, angles = plan
         rows = obs.tolist()
+        if angles:  # NaN and inf wrap to NaN: no test holds, as the reference's
+            wrapped = wrap_angles(obs[:, angles].astype(np.float64)).tolist()
+            rows = [r + w for r, w in zip(rows, wrapped, strict=True)]
         st = [a.tolist() for a in self.state]
         dn = [a.tolist() for a in self.done]
         ticks = self.ticks.tolist()
         keys = self.keys.tolist()
         stochastic = self.stochastic
-        nan = float("nan")
 
         def decide(j: int, i: int, row: list) -> None:
             (tests, nxt_t, imp_t, leaf_t, cdf, cls, child, _, _, depth) = plan[j]
@@ -574,16 +673,8 @@ class VectorRuntime:
                 decide(c, i, row)
                 d = 1.0 if dn[c][i] else 0.0
             code = s
-            for src, lo, hi, tor in tests:
-                if src < 0:
-                    x = d
-                else:
-                    x = row[src]
-                    if tor:
-                        try:
-                            x = wrap_angle(x)
-                        except ValueError:
-                            x = nan
+            for src, lo, hi in tests:
+                x = d if src < 0 else row[src]
                 code = code + code + (1 if lo <= x < hi else 0)
             nxt = nxt_t[code]
             if stochastic and imp_t is not None and imp_t[code]:
@@ -738,6 +829,41 @@ class VectorRuntime:
         code += st.astype(np.intp) << n_t
         return code
 
+    def _bucket_code(self, node: CompiledNode, bits: Bits, st: np.ndarray,
+                     cols: dict, obs: np.ndarray, child_done: np.ndarray | None
+                     ) -> np.ndarray | None:
+        """The lookup code of every row, one binary search per column read: the
+        column's thresholds cut the line into buckets, and each bucket has one
+        outcome for every test on that column (a pattern of code bits), so a
+        column costs a search and a gather, however many tests read it. None
+        when no column has enough tests for that to pay (then test by test)."""
+        key = ("buckets", node.id)
+        plan = self._plans.get(key)
+        if plan is None or plan[0] is not bits:
+            cuts = _bucket_plan(bits)
+            # a search costs about as much as three compares: worth it only for
+            # a column with enough thresholds
+            worth = any(r is not None and len(b64) >= _BUCKET_MIN_EDGES
+                        for r, b64, *_ in cuts)
+            plan = self._plans[key] = (bits, cuts if worth else None)
+        if plan[1] is None:
+            return None
+        n_t = len(bits.tests)
+        code = np.left_shift(st, n_t, dtype=np.intp)
+        for r, b64, p64, b32, p32 in plan[1]:
+            if r is None:  # the child's done flag: p64 when not done, b64 more if so
+                if p64:
+                    code += p64
+                if b64:
+                    code += child_done * b64
+                continue
+            x = self._column(cols, obs, r)
+            if x.dtype == np.float32:
+                code += p32.take(np.searchsorted(b32, x, side="right"))
+            else:
+                code += p64.take(np.searchsorted(b64, x, side="right"))
+        return code
+
     def _rows_first(self, cols: dict, obs: np.ndarray, source: int) -> np.ndarray:
         """Column ``source`` of rows-first observations (a dict env's), contiguous:
         every column the hierarchy reads, copied out in one pass a tick (a strided
@@ -747,9 +873,11 @@ class VectorRuntime:
             used = sorted({r.source for nd in self.nodes for t in nd.trans
                            if isinstance(t, TreeStep) for r in t.reads
                            if r.source >= 0})
-            got = cols["rows-first"] = (
-                {c: i for i, c in enumerate(used)},
-                np.ascontiguousarray(obs.take(used, axis=1).T))
+            table = np.empty((len(used), len(obs)), dtype=obs.dtype)
+            pick = np.array(used, dtype=np.intp)
+            for s in range(0, len(obs), _ROWS_BLOCK):  # blocks that stay in cache
+                table[:, s:s + _ROWS_BLOCK] = obs[s:s + _ROWS_BLOCK, pick].T
+            got = cols["rows-first"] = ({c: i for i, c in enumerate(used)}, table)
         where, table = got
         i = where.get(source)
         return obs[:, source] if i is None else table[i]
@@ -782,6 +910,10 @@ class VectorRuntime:
                               child_done)
         if bits.tests and self.n <= _SMALL:
             code = self._small_code(node, bits, st, cols, obs, child_done)
+        elif bits.tests and self.n <= _BUCKETS and (
+                code := self._bucket_code(node, bits, st, cols, obs, child_done)
+        ) is not None:
+            pass
         elif bits.tests:
             code = st.astype(bits.code_dtype)
             b = np.empty(self.n, dtype=bool)
@@ -813,7 +945,8 @@ class VectorRuntime:
                 code |= bv
         else:
             code = st
-        code = code.astype(np.intp)  # take converts any other index, slowly
+        if code.dtype != np.intp:
+            code = code.astype(np.intp)  # take converts any other index, slowly
         nxt = bits.next_state.take(code)
         if self.stochastic and bits.impure is not None:
             imp = bits.impure.take(code)

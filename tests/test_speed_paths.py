@@ -180,14 +180,18 @@ def _edge_obs(rng, n, world, thresholds):
     return np.asfortranarray(obs, dtype=np.float32)
 
 
-@pytest.fixture(params=["scalar", "matrix", "per-test"])
+@pytest.fixture(params=["scalar", "matrix", "bucket", "per-test"])
 def small_path(request, monkeypatch):
     """Every way the compiled runtime runs a tick: agent by agent (a handful of
-    agents), each node's tests all at once (a few hundred), one test at a time."""
+    agents), each node's tests all at once (a few hundred), one search per column
+    (a few thousand), one test at a time."""
     import hfa_marl.vectorized as v
 
     monkeypatch.setattr(v, "_SCALAR", 10**9 if request.param == "scalar" else 0)
     monkeypatch.setattr(v, "_SMALL", 10**9 if request.param == "matrix" else 0)
+    monkeypatch.setattr(v, "_BUCKETS", 10**9 if request.param == "bucket" else 0)
+    if request.param == "bucket":  # every node, however few its thresholds
+        monkeypatch.setattr(v, "_BUCKET_MIN_EDGES", 0)
     return request.param
 
 
@@ -263,9 +267,15 @@ def test_compiled_subsets_and_forced_root_equal_reference(forage, small_path):
     assert [vec.paths(i) for i in range(n)] == [r.path() for r in refs]
 
 
-def test_action_dicts_made_from_the_last_one_stay_exact(forage):
-    """The action dict is built from the previous one (only changed agents set):
-    each must equal a fresh dict of its actions, also after the user mutated one."""
+@pytest.mark.parametrize("fresh_up_to", [0, 10**9])
+def test_action_dicts_made_from_the_last_one_stay_exact(forage, fresh_up_to,
+                                                         monkeypatch):
+    """The action dict is built from the previous one (only changed agents set),
+    or afresh for a few agents: each must equal a fresh dict of its actions, also
+    after the user mutated one."""
+    import hfa_marl.groups as groups
+
+    monkeypatch.setattr(groups, "_FRESH_DICT", fresh_up_to)
     env = foraging_v0.parallel_env(**KW)
     obs, _ = env.reset(seed=6)
     g = Group(forage, env)
@@ -360,6 +370,42 @@ def test_arenas_step_as_single_worlds_bit_for_bit(kw):
     assert total["in_patches"] == sum(w.food_ledger()["in_patches"] for w in singles)
 
 
+@pytest.mark.parametrize("kw", [
+    {"n_agents": 30, "n_obstacles": 2, "n_waypoints": 2, "food_per_patch": 3},
+    {"n_agents": 40, "sight_range": 15.0, "regrowth": 0.2, "food_per_patch": 2,
+     "n_food_patches": 8},
+    {"n_agents": 20, "food_per_patch": 1, "arena_size": 40.0, "patch_radius": 6.0,
+     "n_food_patches": 3},
+])
+@pytest.mark.parametrize("arenas", [False, True])
+def test_batched_observation_equals_the_loop_bit_for_bit(kw, arenas, monkeypatch):
+    """Few agents: patches and rays in one pass of 2-d arrays; many: one patch or
+    ray at a time (the reference). Same observations, same trajectory."""
+    from hfa_marl.envs import world as wmod
+    from hfa_marl.envs.arenas import ArenaWorld
+    from hfa_marl.envs.world import ForagingWorld
+
+    if arenas:
+        kw = {k: v for k, v in kw.items() if k != "n_obstacles"}
+
+    def run(batched: bool) -> list[np.ndarray]:
+        big = 10**9 if batched else 0
+        monkeypatch.setattr(wmod, "_BATCH_PATCHES", big)
+        monkeypatch.setattr(wmod, "_BATCH_RAYS", big)
+        w = ArenaWorld(n_arenas=3, **kw) if arenas else ForagingWorld(**kw)
+        obs = [w.reset(seeds=[4, 1, 8]) if arenas else w.reset(4)]
+        rng = np.random.default_rng(2)
+        for _ in range(120):
+            a = rng.choice(6, size=w.n_agents, p=[0.4, 0.15, 0.15, 0.25, 0.04, 0.01])
+            obs.extend(w.step(a)[:2])
+        obs.append(np.array(list(w.food_ledger().values())))
+        return obs
+
+    fast, ref = run(True), run(False)
+    for t, (f, r) in enumerate(zip(fast, ref, strict=True)):
+        np.testing.assert_array_equal(f, r, err_msg=f"{t}")
+
+
 def test_arenas_refuse_what_they_cannot_keep_apart():
     from hfa_marl.envs.arenas import ArenaWorld
 
@@ -396,3 +442,56 @@ def test_a_group_runs_on_arenas_as_on_single_worlds(forage):
         sobs = [w.step(x)[0] for w, x in zip(singles, sa, strict=True)]
     assert aw.ledgers() == [w.food_ledger() for w in singles]
     assert sum(led["deposited"] for led in aw.ledgers()) > 0
+
+
+def test_leaf_tables_equal_the_code_by_code_walk():
+    """Compiling a node walks every (state, test bits) code at once; the same leaves
+    as walking each code alone, for every node of every shipped behavior."""
+    from hfa_marl.envs import ForagingWorld
+    from hfa_marl.vectorized import (
+        TreeStep,
+        VectorRuntime,
+        _leaf_table,
+        _leaf_table_reference,
+    )
+
+    lib = load_library()
+    world = ForagingWorld(n_agents=3)
+    checked = 0
+    for name in lib:
+        try:
+            vec = VectorRuntime(lib[name], world)
+        except Exception:  # a controller, or a behavior this world cannot ground
+            continue
+        for nd in vec.nodes:
+            if nd.bits is None:
+                continue
+            keys = {(t.read.slot, t.lo, t.hi): j for j, t in enumerate(nd.bits.tests)}
+            trees, off = [], 0
+            for t in nd.trans:
+                tree = t.tree if isinstance(t, TreeStep) else None
+                trees.append((tree, off))
+                off += tree.n_leaves if tree is not None else 1
+            n_t = len(nd.bits.tests)
+            got = _leaf_table(trees, keys, n_t)
+            np.testing.assert_array_equal(got, _leaf_table_reference(trees, keys, n_t))
+            np.testing.assert_array_equal(got, nd.bits.leaf)
+            checked += 1
+    assert checked > 10
+
+
+def test_world_clip_gives_np_clip_bits():
+    """The step's clip (two ufunc calls) against np.clip, bit for bit: signed
+    zeros, NaN, infinities, at every SIMD tail length."""
+    from hfa_marl.envs.world import PI32, _clip
+
+    rng = np.random.default_rng(0)
+    special = np.array([-0.0, 0.0, np.nan, -1, 1, 100, 101, -np.inf, np.inf, 50.5,
+                        3.5, -3.5], dtype=np.float32)
+    for lo, hi in ((np.float32(0), np.float32(100)), (-PI32, np.float32(3.1))):
+        for n in (1, 3, 7, 8, 15, 16, 17, 31, 64, 100, 1000):
+            a = rng.choice(special, n)
+            want = np.clip(a, lo, hi)
+            got = a.copy()
+            _clip(got, lo, hi)
+            np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
