@@ -206,8 +206,71 @@ def bench_interaction(quick: bool) -> list[tuple[str, int, float]]:
             f"    {name:32s} {rate / 1e6:6.2f} M agent-steps/s  "
             f"{2000 / rate * 1e3:6.2f} ms/step"
         )
+    rows += bench_jams(quick)
     print()
     return rows
+
+
+def bench_jams(quick: bool) -> list[tuple[str, int, float]]:
+    """Crowding at its worst: 5,000 agents all within 5 units of the station, as
+    points with the crowd senses, and as bodies (radius 0.5) packed on a hexagonal
+    lattice around it with the crowd senses; and the default arena's 12,800 agents
+    with the crowd senses (the first version sensed its nearest agent with a scipy
+    k-d tree: 12.3 ms a step)."""
+    out = []
+    n = 5_000
+    steps = 3 if quick else 10
+    print("  jams (ms a step, random actions):")
+    w = ForagingWorld(n_agents=n, arena_size=200.0, sense_agents=True, **WORLD_KW)
+    w.reset(0)
+    rng = np.random.default_rng(0)
+    r = 5.0 * np.sqrt(rng.random(n))
+    a = rng.uniform(-np.pi, np.pi, n)
+    w.place(
+        np.arange(n), position=w.station + np.stack([r * np.cos(a), r * np.sin(a)], 1)
+    )
+    rate = _rate_of(w, steps)
+    out.append(("jam: 5,000 points within 5 of the station", n, rate))
+    print(f"    5,000 points within 5 units of the station  {n / rate * 1e3:7.1f} ms")
+    w = ForagingWorld(
+        n_agents=n, arena_size=200.0, sense_agents=True, agent_radius=0.5, **WORLD_KW
+    )
+    w.reset(0)
+    side = int(np.ceil(np.sqrt(n / 0.866))) + 1
+    gx, gy = np.meshgrid(np.arange(side, dtype=float), np.arange(side, dtype=float))
+    gx = gx + 0.5 * (gy % 2)
+    lattice = np.stack([gx.ravel(), gy.ravel() * 0.866], 1) * 1.0001
+    lattice -= lattice.mean(axis=0)
+    lattice = lattice[np.argsort(np.hypot(*lattice.T))[:n]]
+    w.place(np.arange(n), position=w.station + lattice)
+    rate = _rate_of(w, steps)
+    out.append(("jam: 5,000 packed bodies at the station", n, rate))
+    reach = float(np.hypot(*lattice.T).max())
+    print(
+        f"    5,000 bodies packed within {reach:.0f} units"
+        f"          {n / rate * 1e3:7.1f} ms"
+    )
+    w = ForagingWorld(n_agents=12_800, sense_agents=True, **WORLD_KW)
+    w.reset(0)
+    rate = _rate_of(w, steps)
+    out.append(("default arena, sense_agents", 12_800, rate))
+    print(
+        f"    12,800 agents, default arena, sense_agents"
+        f"   {12_800 / rate * 1e3:7.1f} ms"
+    )
+    return out
+
+
+def _rate_of(world: ForagingWorld, steps: int) -> float:
+    """agent-steps/s of random actions from the world's current state."""
+    n = world.n_agents
+    draws = np.random.default_rng(1).integers(0, 6, size=(steps + 2, n))
+    world.step(draws[0])
+    world.step(draws[1])
+    t0 = time.perf_counter()
+    for k in range(steps):
+        world.step(draws[2 + k])
+    return n * steps / (time.perf_counter() - t0)
 
 
 def bench_magent(n_agents: int, steps: int, seed: int = 0) -> tuple[float, int, str]:

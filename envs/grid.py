@@ -8,11 +8,12 @@ bodies (:func:`close_pairs`, :mod:`hfa_marl.envs.world`), the nearest other agen
 (:func:`nearest`) and the crowd columns (:func:`senses`, :func:`crowd`).
 
 The loops are compiled with numba (:mod:`hfa_marl.envs._grid_kernels`): a pair
-pass is a loop over candidates with a branch per pair, which numpy can only do as
-~30 whole-array passes over index arrays it first has to build (the first version
-of this module did exactly that: 70 ms a step for the crowd senses of 100,000
-agents; the compiled pass takes about a tenth). Numba is imported the first time a
-grid is built, so a world whose agents never meet never loads it.
+pass is a loop over candidates with a test per pair, which numpy can only do as
+~30 whole-array passes over index arrays it first has to build (the previous
+version of this module did exactly that: ~70 ms a step for the crowd senses of
+100,000 agents, ~20 ms for their bodies; compiled, ~11 and ~5 ms, with the same
+bits). Numba is imported the first time a grid is built, so a world whose agents
+never meet never loads it.
 
 Crowding costs time, never memory: a jam of k points in one cell is k**2 / 2
 distance checks in a loop (no candidate arrays), and bodies bound the density.
