@@ -385,7 +385,9 @@ def hierarchy_timing(quick: bool = False, n_agents: int = 10_000,
       not part of the ratio.
 
     The two buckets sum to the whole of ``act_array``, so nothing of the hierarchy
-    goes uncounted."""
+    goes uncounted. One tick before the timed ones (then reset: the same ticks are
+    timed) imports numba and loads the compiled team-target kernels; its time is
+    printed apart, as a one-time cost."""
     import os
 
     from hfa_marl.envs.coach import colony_runner
@@ -411,6 +413,12 @@ def hierarchy_timing(quick: bool = False, n_agents: int = 10_000,
             return out
         return call
 
+    # one untimed tick first: it imports numba and loads the compiled kernels
+    # (hfa_marl._team_kernels), a one-time cost reported apart
+    t_first = time.perf_counter()
+    runner.reset(0)
+    runner.act_array(world.reset(0))
+    first = time.perf_counter() - t_first
     for key, team in (("members", squads), ("squad", colony)):
         for rt in team._runtimes:
             if rt is not None:
@@ -442,9 +450,9 @@ def hierarchy_timing(quick: bool = False, n_agents: int = 10_000,
           f"controllers {clock['squad'] * ms:.2f}, command broadcast "
           f"{broadcast * ms:.2f}); members' own decisions {members * ms:.2f} "
           f"ms/tick; world step {step * ms:.2f} ms/tick; total {total * ms:.2f} "
-          f"ms/tick")
+          f"ms/tick; untimed first tick (imports, kernels' load) {first * 1e3:.0f} ms")
     print(f"controllers / members = {ctrl / members:.2f}")
-    return {"controllers": ctrl, "members": members, "step": step,
+    return {"controllers": ctrl, "members": members, "step": step, "first": first,
             "sense": clock["sense"], "broadcast": broadcast}
 
 

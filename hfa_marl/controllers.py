@@ -39,6 +39,9 @@ command such as ``go-to__A__team-food`` recruits the whole team to what one memb
 found. A world without the protocol simply offers no team targets. A team over
 teams with ``share=True`` passes its own targets down: a squad's ``team-food`` is
 then its coordinator's (what any agent of the whole team sees), so targets compose.
+The nearest patch per team is found by compiled loops
+(:mod:`hfa_marl._team_kernels`, numba, imported the first time a team builds a
+target), bit for bit the numpy formulas they replaced.
 
 **Atomic behaviors** (``Team.actions``) are *commands*: "run behavior X with bindings
 Y on every member". A command is a library behavior of the member world with its
@@ -102,6 +105,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 
@@ -144,6 +148,20 @@ SENSED_FOOD = "nearest-food"
 #: The team targets a team builds by default (when its world is Spatial): name ->
 #: the ground target each member senses it from.
 TEAM_TARGETS = {"team-food": SENSED_FOOD}
+
+
+_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
+_compiled: ModuleType | None = None
+
+
+def _kernels() -> ModuleType:
+    """The team target's compiled loops, loaded (and numba imported) on first use."""
+    global _compiled
+    if _compiled is None:
+        from hfa_marl import _team_kernels as k
+
+        _compiled = k
+    return _compiled
 
 
 def sees_column(target: str) -> str:
@@ -519,6 +537,12 @@ class Team:
         self._tcount = np.bincount(self._tt, minlength=self.n_teams).astype(np.float64)
         order = np.argsort(self._tt, kind="stable")
         self._torder = None if np.array_equal(order, np.arange(len(order))) else order
+        #: the kernels' visiting order: team ``g``'s agents are
+        #: ``_ta[_korder[_kstarts[g]:_kstarts[g] + _kcount[g]]]``, in order
+        self._korder = order.astype(np.intp)
+        self._kcount = np.bincount(self._tt, minlength=self.n_teams).astype(np.intp)
+        self._kstarts = np.concatenate(
+            [[0], np.cumsum(self._kcount)[:-1]]).astype(np.intp)
         #: where each team's run of ``_ta`` starts (when they are in team order)
         self._tstarts = np.concatenate(
             [[0], np.cumsum(self._tcount[:-1])]).astype(np.intp)
@@ -742,14 +766,42 @@ class Team:
         """Of the targets the team's agents sense, the one nearest to the team's
         centroid (ties: the agent first in :attr:`agents`): its position for every
         agent of the team (``xy``, (n, 2)), whether the team sees one (``valid`` per
-        agent, ``sees`` per team). One pass over all teams: centroids by
-        :meth:`_team_sums`, the nearest by a min per team over the sensing agents
-        in team order (no sort a tick)."""
-        n = int(bottom.n_agents)  # type: ignore[attr-defined]
-        a, t, nt, every = self._ta, self._tt, self.n_teams, self._tall
+        agent, ``sees`` per team). Compiled (:mod:`hfa_marl._team_kernels`: two
+        loops over the agents around one ``np.hypot`` of the few candidates that may
+        be nearest), bit for bit :meth:`_team_target_numpy`, which it falls back to
+        for positions that are not float or not finite."""
         pos, ok = bottom.target_positions(sensed)
         pos, ok = np.asarray(pos), np.asarray(ok, dtype=bool)
         me = np.asarray(bottom.positions)
+        if pos.dtype in _FLOATS and me.dtype in _FLOATS and pos.ndim == me.ndim == 2:
+            k = _kernels()
+            n = int(bottom.n_agents)  # type: ignore[attr-defined]
+            ta, order, starts, count = (self._ta, self._korder, self._kstarts,
+                                        self._kcount)
+            direct = self._tall and self._torder is None
+            got, dx, dy, cand, team = k.near_candidates(
+                pos, ok, me, ta, order, starts, count, direct)
+            if got >= 0:
+                h = np.hypot(dx[:got], dy[:got])
+                return k.spread(h, cand, team, got, pos, ta, order, starts, count,
+                                n, direct, self._tall)
+        return self._team_target_numpy(bottom, sensed, pos, ok, me)
+
+    def _team_target_numpy(
+        self, bottom: Spatial, sensed: str, pos: np.ndarray | None = None,
+        ok: np.ndarray | None = None, me: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_team_target` with numpy (the reference of the compiled path, and
+        its fallback): centroids by :meth:`_team_sums`, the nearest by a min per
+        team over the sensing agents in team order (no sort a tick). ``pos``,
+        ``ok``, ``me``: the sensed positions and the agents' own, if already read."""
+        n = int(bottom.n_agents)  # type: ignore[attr-defined]
+        a, t, nt, every = self._ta, self._tt, self.n_teams, self._tall
+        if pos is None or ok is None:
+            pos, ok = bottom.target_positions(sensed)
+            pos, ok = np.asarray(pos), np.asarray(ok, dtype=bool)
+        if me is None:
+            me = np.asarray(bottom.positions)
         if not every:
             me = me.take(a, axis=0)
         centre = self._team_sums(me) / self._tcount[:, None]

@@ -244,3 +244,126 @@ def test_relative_with_the_observation_pass_headings_is_the_same():
         slow = world.relative(pts, valid)
         world._stale = False
         assert np.array_equal(fast[0], slow[0]) and np.array_equal(fast[1], slow[1])
+
+
+class _Sensed:
+    """A stand-in for a Spatial world: given positions and sensed targets."""
+
+    def __init__(self, me: np.ndarray, pos: np.ndarray, ok: np.ndarray):
+        self.n_agents = len(me)
+        self.positions = me
+        self._pos, self._ok = pos, ok
+
+    def target_positions(self, sensed: str):
+        return self._pos, self._ok
+
+
+def _compiled_agrees(team: Team, fake: _Sensed) -> None:
+    fast = team._team_target(fake, "nearest-food")
+    ref = team._team_target_numpy(fake, "nearest-food")
+    lex = reference_team_target(team, fake, "nearest-food")
+    for f, r in zip(fast, ref, strict=True):
+        assert f.dtype == r.dtype and f.shape == r.shape
+        assert np.array_equal(f, r, equal_nan=f.dtype.kind == "f")
+    if np.isfinite(fake.positions).all() and np.isfinite(fake._pos).all():
+        assert np.array_equal(fast[0].astype(np.float64), lex[0])
+        assert np.array_equal(fast[1], lex[1]) and np.array_equal(fast[2], lex[2])
+
+
+def _random_sensing(rng, n: int, dtype, kind: str):
+    """Agents' positions and what they sense: random, clustered on few patches
+    (many equal offsets), symmetric (exact ties), near-ties within an ulp."""
+    me = rng.uniform(0, 100, (n, 2))
+    if kind == "random":
+        pos = rng.uniform(0, 100, (n, 2))
+    elif kind == "patches":
+        pos = rng.choice(np.array([[10.0, 10.0], [90.0, 90.0], [50.0, 20.0]]), n)
+    elif kind == "symmetric":
+        me = np.tile([[40.0, 40.0], [60.0, 60.0], [40.0, 60.0], [60.0, 40.0]],
+                     (n // 4 + 1, 1))[:n]
+        pos = rng.choice(np.array([[30.0, 50.0], [70.0, 50.0], [50.0, 30.0],
+                                   [50.0, 70.0]]), n)
+    else:  # near ties: targets an ulp or so apart, far from the centroid
+        base = rng.uniform(0, 100, (1, 2))
+        pos = base + rng.integers(-2, 3, (n, 2)) * np.spacing(np.float32(100.0))
+        me = rng.uniform(0, 1e-3, (n, 2)) + 50.0
+    ok = rng.random(n) < rng.choice([0.0, 0.05, 0.3, 1.0])
+    pos = np.where(ok[:, None], pos, 0.0)
+    me, pos = me.astype(dtype), pos.astype(dtype)
+    # like the world's read-only (2, n) transpose
+    return _Sensed(np.ascontiguousarray(me.T).T, pos, ok)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("kind", ["random", "patches", "symmetric", "near"])
+def test_compiled_team_target_agrees_with_numpy(lib, dtype, kind):
+    """The compiled path against :meth:`Team._team_target_numpy` (and the lexsort
+    version): team layouts in order, shuffled, partial and one team of all."""
+    n = 40
+    world = _world(n)
+    rng = np.random.default_rng(17)
+    layouts = [*_layouts(n, rng), [range(n)], [[i] for i in range(n)]]
+    for teams in layouts:
+        team = Team(world, ["harvest"], teams=teams, library=lib)
+        for _ in range(25):
+            _compiled_agrees(team, _random_sensing(rng, n, dtype, kind))
+
+
+def test_compiled_team_target_of_coordinators_over_squads(lib):
+    """Coordinators over squads, squads listed out of order and some left out."""
+    n = 36
+    world = _world(n)
+    squads = Team(world, ["harvest"], library=lib,
+                  teams=[range(a, a + 6) for a in range(0, n, 6)])
+    rng = np.random.default_rng(5)
+    for upper in ([[0, 1, 2], [3, 4, 5]], [[5, 1], [0, 3, 2]], [[4], [2, 0]]):
+        colony = Team(squads, ["harvest"], teams=upper, library=lib, share=True,
+                      aggregate=[], stats=())
+        for kind in ("random", "patches", "symmetric", "near"):
+            for _ in range(10):
+                _compiled_agrees(colony, _random_sensing(rng, n, np.float32, kind))
+
+
+def test_non_finite_positions_take_the_numpy_path(lib):
+    """A NaN or infinite position: the kernel declines, numpy's NaN rules hold."""
+    n = 12
+    world = _world(n)
+    team = Team(world, ["harvest"], teams=[range(0, 6), range(6, 12)], library=lib)
+    rng = np.random.default_rng(2)
+    for bad in (np.nan, np.inf):
+        fake = _random_sensing(rng, n, np.float32, "random")
+        fake._ok[:] = True
+        fake._pos = fake._pos.copy()
+        fake._pos[3] = (bad, 1.0)
+        _compiled_agrees(team, fake)
+        me = fake.positions.copy()
+        me[7, 0] = bad
+        _compiled_agrees(team, _Sensed(me, fake._pos, fake._ok))
+
+
+def test_the_kernels_keep_every_possible_nearest():
+    """The prune keeps each candidate within the margin of its team's least
+    squared distance (and one of equal offsets): whatever ``np.hypot`` rounds,
+    the nearest is among the survivors."""
+    from hfa_marl import _team_kernels as k
+
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        m = int(rng.integers(1, 30))
+        me = rng.uniform(0, 10, (m, 2)).astype(np.float32)
+        pos = rng.choice(rng.uniform(0, 10, (4, 2)), m).astype(np.float32)
+        ok = rng.random(m) < 0.7
+        a = np.arange(m, dtype=np.intp)
+        got, dx, dy, cand, _ = k.near_candidates(
+            pos, ok, me, a, a, np.array([0], np.intp), np.array([m], np.intp), True)
+        if not ok.any():
+            assert got == 0
+            continue
+        one = np.zeros(m, dtype=np.intp)  # the sums in order, as the kernel adds
+        centre = np.array([np.bincount(one, weights=me[:, j])[0] for j in (0, 1)]) / m
+        c = np.flatnonzero(ok)
+        off = pos[c].astype(np.float64) - centre
+        d = np.hypot(off[:, 0], off[:, 1])
+        first = c[np.argmin(d)]
+        assert first in cand[:got].tolist()
+        assert len({(x, y) for x, y in zip(dx[:got], dy[:got], strict=True)}) == got
