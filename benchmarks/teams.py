@@ -372,7 +372,9 @@ def hierarchy_timing(quick: bool = False, n_agents: int = 10_000,
     passing its team-food down. Per tick, timed apart:
 
     * **members**: the members' own decisions, i.e. only the calls of the squads'
-      member runtimes (``VectorRuntime.step`` of each command behavior);
+      member runtimes (``VectorRuntime.step`` of each command behavior; they read
+      the world's observation columns where the world left them, and the
+      team-target columns beside them, ``step(obs, extra=...)``);
     * **controllers**: everything else :meth:`TeamRunner.act_array` does, in four
       parts: *sensing* (``Team.sense`` of both levels: the aggregates and done
       fractions, the team targets: sensed positions, centroids, the nearest per
@@ -406,9 +408,9 @@ def hierarchy_timing(quick: bool = False, n_agents: int = 10_000,
     clock = {"all": 0.0, "members": 0.0, "sense": 0.0, "top": 0.0, "squad": 0.0}
 
     def timed(key, fn):
-        def call(*a):
+        def call(*a, **kw):
             t = time.perf_counter()
-            out = fn(*a)
+            out = fn(*a, **kw)
             clock[key] += time.perf_counter() - t
             return out
         return call

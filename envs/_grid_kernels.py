@@ -25,35 +25,59 @@ _jit = nb.njit(cache=True, nogil=True)
 
 
 @_jit
-def bin_cells(x, y, size, nc):  # pragma: no cover - compiled
-    """``(order, xs, ys, bounds)``: the points sorted by cell (stable), their
-    coordinates in that order, and the start of each cell's run (``nc*nc + 1``)."""
+def _cell(xi, yi, scale, nc):  # pragma: no cover - compiled
+    """The cell (row-major) of a point; binned in float64, clamped to the grid."""
+    cx = int(np.float64(xi) * scale)
+    cy = int(np.float64(yi) * scale)
+    cx = min(max(cx, 0), nc - 1)
+    cy = min(max(cy, 0), nc - 1)
+    return cy * nc + cx
+
+
+@_jit
+def bin_cells(x, y, size, nc, want_rank, u, v):  # pragma: no cover - compiled
+    """``(order, rank, xs, ys, bounds, us, vs)``: the points sorted by cell
+    (stable; int32), each point's position in that order (``want_rank``; else
+    empty),
+    their coordinates in that order, the start of each cell's run (``nc*nc +
+    1``), and two more per-point arrays ``u, v`` carried into that order (empty
+    if they are): a scatter in the same pass costs less than a gather after.
+
+    The counts go two slots up, so that after their prefix sum ``b[c + 1]`` is
+    cell ``c``'s start, which the scatter then advances to its end, the next
+    cell's start: ``b[:-1]`` ends as the bounds, without a copy to fill from or
+    a stored cell per point (recomputed: cheaper than the memory)."""
     n = x.shape[0]
     scale = nc / size
-    cid = np.empty(n, np.int64)
-    bounds = np.zeros(nc * nc + 1, np.int64)
+    ncell = nc * nc
+    carry = u.shape[0] == n and n > 0
+    # int32 (n < 2**31): the random accesses here cost by the cache line
+    b = np.zeros(ncell + 2, np.int32)
     for i in range(n):
-        cx = int(np.float64(x[i]) * scale)
-        cy = int(np.float64(y[i]) * scale)
-        cx = min(max(cx, 0), nc - 1)
-        cy = min(max(cy, 0), nc - 1)
-        c = cy * nc + cx
-        cid[i] = c
-        bounds[c + 1] += 1
-    for c in range(nc * nc):
-        bounds[c + 1] += bounds[c]
-    fill = bounds[:-1].copy()
-    order = np.empty(n, np.int64)
+        b[_cell(x[i], y[i], scale, nc) + 2] += 1
+    for c in range(ncell):
+        b[c + 2] += b[c + 1]
+    order = np.empty(n, np.int32)
+    rank = np.empty(n if want_rank else 0, np.int32)
     xs = np.empty(n, np.float32)
     ys = np.empty(n, np.float32)
+    us = np.empty(n if carry else 0, u.dtype)
+    vs = np.empty(n if carry else 0, v.dtype)
     for i in range(n):
-        c = cid[i]
-        k = fill[c]
-        fill[c] = k + 1
+        xi = x[i]
+        yi = y[i]
+        c = _cell(xi, yi, scale, nc) + 1
+        k = b[c]
+        b[c] = k + 1
         order[k] = i
-        xs[k] = x[i]
-        ys[k] = y[i]
-    return order, xs, ys, bounds
+        if want_rank:
+            rank[i] = k
+        xs[k] = xi
+        ys[k] = yi
+        if carry:
+            us[k] = u[i]
+            vs[k] = v[i]
+    return order, rank, xs, ys, b[: ncell + 1], us, vs
 
 
 @_jit
@@ -75,75 +99,218 @@ def _forward_runs(bounds, nc, c):  # pragma: no cover - compiled
 
 
 @_jit
-def crowd_nearest(order, xs, ys, bounds, nc, r2):  # pragma: no cover - compiled
-    """For every point, one float64 row (original order): how many others lie
-    within ``d2 <= r2``, the sums of their x and y, and the nearest of them
-    (original index, -1 if none; a tie in distance goes to the lower index).
+def _fold_hits(q, xi, yi, hp, bits, h, acc, key, xs, ys, order):  # pragma: no cover
+    """Count point ``q``'s ``h`` hits ``hp`` (sorted positions, squared distances'
+    bits ``bits``) for both ends: the counts, the sums of x and y, the nearest."""
+    oq = np.int64(order[q])
+    bq = key[q, 3]
+    ax = 0.0
+    ay = 0.0
+    for t in range(h):
+        p = hp[t]
+        ax += xs[p]
+        ay += ys[p]
+        acc[p, 0] += 1.0
+        acc[p, 1] += xi
+        acc[p, 2] += yi
+        kp = np.int64(bits[t]) << 32
+        key[p, 3] = min(key[p, 3], kp | oq)
+        bq = min(bq, kp | order[p])
+    acc[q, 0] += h
+    acc[q, 1] += ax
+    acc[q, 2] += ay
+    key[q, 3] = bq
 
-    Each pair is met once and counts for both ends. The nearest is a running
-    minimum of one int64 key per pair, ``d2``'s bits (a float32 >= 0 orders as its
-    bits do) above the other end's index, so ties resolve in the same comparison
-    and the loops stay branch-free: a branch per pair, taken a third of the time
-    at random, cost a third of the pass."""
+
+@_jit
+def _crowd_pass(order, xs, ys, bounds, nc, r2):  # pragma: no cover - compiled
+    """The pair pass of the crowd senses: for every point (sorted order), one row
+    of how many others lie within ``d2 <= r2``, the float64 sums of their x and y
+    (added in the order the pairs are met), and the nearest of them, a key in the
+    row's int64 view (``big`` if none). Returns the rows and that view.
+
+    Each pair is met once and counts for both ends. A point's candidates are
+    first only tested, the hits written to a scratch list without a branch (a
+    branch per pair, taken a third of the time at random, cost a third of the
+    pass); the updates then loop over the hits alone, one row (cache line) per
+    hit. The nearest is a running minimum of one key per pair, ``d2``'s bits (a
+    float32 >= 0 orders as its bits do) above the other end's index, so ties go
+    to the lower index in the same comparison.
+
+    Two points of a cell are tested together (the second's candidates are the
+    first's but the second itself): one loop over the runs for both. Tests only
+    read positions, so the updates, first point's then second's, come in the
+    same order as one point at a time."""
     n = xs.shape[0]
     big = np.int64(0x7FFFFFFFFFFFFFFF)
-    cnt = np.zeros(n, np.int64)
-    sx = np.zeros(n)
-    sy = np.zeros(n)
-    best = np.full(n, big, np.int64)
-    scratch = np.empty(max(n, 1), np.float32)
-    bits = scratch.view(np.int32)
-    zero = 0.0
+    acc = np.zeros((n, 4))
+    key = acc.view(np.int64)
+    for q in range(n):
+        key[q, 3] = big
+    m = max(n, 1)
+    hp1 = np.empty(m, np.int32)
+    hd1 = np.empty(m, np.float32)
+    hp2 = np.empty(m, np.int32)
+    hd2 = np.empty(m, np.float32)
+    b1 = hd1.view(np.int32)
+    b2 = hd2.view(np.int32)
     for c in range(nc * nc):
         a0 = bounds[c]
         a1 = bounds[c + 1]
         if a0 == a1:
             continue
         own_end, r0, r1 = _forward_runs(bounds, nc, c)
-        for q in range(a0, a1):
-            xi = xs[q]
-            yi = ys[q]
-            oq = np.int64(order[q])
-            k = 0
-            ax = zero
-            ay = zero
-            bq = best[q]
-            for seg in range(2):
-                lo = q + 1 if seg == 0 else r0
-                hi = own_end if seg == 0 else r1
-                for p in range(lo, hi):
-                    xp = xs[p]
-                    yp = ys[p]
-                    dx = xp - xi
-                    dy = yp - yi
-                    d2 = dx * dx + dy * dy
-                    scratch[p - lo] = d2
-                    m = d2 <= r2
-                    k += m
-                    ax += xp if m else zero
-                    ay += yp if m else zero
-                    cnt[p] += m
-                    sx[p] += xi if m else zero
-                    sy[p] += yi if m else zero
-                for p in range(lo, hi):
-                    key = np.int64(bits[p - lo]) << 32
-                    m = scratch[p - lo] <= r2
-                    best[p] = min(best[p], (key | oq) if m else big)
-                    bq = min(bq, (key | order[p]) if m else big)
-            cnt[q] += k
-            sx[q] += ax
-            sy[q] += ay
-            best[q] = bq
+        q = a0
+        while q < a1:
+            x1 = xs[q]
+            y1 = ys[q]
+            if q + 1 < a1:
+                q2 = q + 1
+                x2 = xs[q2]
+                y2 = ys[q2]
+                dx = x2 - x1
+                dy = y2 - y1
+                d = dx * dx + dy * dy
+                hp1[0] = q2
+                hd1[0] = d
+                h1 = 1 if d <= r2 else 0
+                h2 = 0
+                for seg in range(2):
+                    lo = q2 + 1 if seg == 0 else r0
+                    hi = own_end if seg == 0 else r1
+                    for p in range(lo, hi):
+                        xp = xs[p]
+                        yp = ys[p]
+                        ex = xp - x1
+                        ey = yp - y1
+                        e = ex * ex + ey * ey
+                        fx = xp - x2
+                        fy = yp - y2
+                        f = fx * fx + fy * fy
+                        hp1[h1] = p
+                        hd1[h1] = e
+                        h1 += e <= r2
+                        hp2[h2] = p
+                        hd2[h2] = f
+                        h2 += f <= r2
+                _fold_hits(q, x1, y1, hp1, b1, h1, acc, key, xs, ys, order)
+                _fold_hits(q2, x2, y2, hp2, b2, h2, acc, key, xs, ys, order)
+                q += 2
+            else:
+                h1 = 0
+                for seg in range(2):
+                    lo = q + 1 if seg == 0 else r0
+                    hi = own_end if seg == 0 else r1
+                    for p in range(lo, hi):
+                        ex = xs[p] - x1
+                        ey = ys[p] - y1
+                        e = ex * ex + ey * ey
+                        hp1[h1] = p
+                        hd1[h1] = e
+                        h1 += e <= r2
+                _fold_hits(q, x1, y1, hp1, b1, h1, acc, key, xs, ys, order)
+                q += 1
+    return acc, key
+
+
+@_jit
+def crowd_nearest(order, xs, ys, bounds, nc, r2):  # pragma: no cover - compiled
+    """For every point, one float64 row (original order): how many others lie
+    within ``d2 <= r2``, the sums of their x and y, and the nearest of them
+    (original index, -1 if none; a tie in distance goes to the lower index)."""
+    n = xs.shape[0]
+    big = np.int64(0x7FFFFFFFFFFFFFFF)
+    acc, key = _crowd_pass(order, xs, ys, bounds, nc, r2)
     # one row per agent: a scatter to original order costs a miss per row,
     # not one per output array
     out = np.empty((n, 4))
     for q in range(n):
         i = order[q]
-        out[i, 0] = cnt[q]
-        out[i, 1] = sx[q]
-        out[i, 2] = sy[q]
-        out[i, 3] = -1 if best[q] == big else best[q] & 0xFFFFFFFF
+        out[i, 0] = acc[q, 0]
+        out[i, 1] = acc[q, 1]
+        out[i, 2] = acc[q, 2]
+        out[i, 3] = -1 if key[q, 3] == big else key[q, 3] & 0xFFFFFFFF
     return out
+
+
+@_jit
+def agent_columns(
+    order, rank, xs, ys, bounds, nc, size, r2, rings, l2, limit, x, y, c, s, far, out
+):  # pragma: no cover - compiled
+    """The crowd senses of :func:`_crowd_pass` (the points with nobody within
+    ``r2`` search rings for their nearest within ``l2`` when ``rings``), and the
+    world's five agent columns from them, written into ``out`` (5, n) float32:
+    what ``ForagingWorld._agent_columns`` computed in numpy but the arctangents.
+    ``out[1]`` and ``out[4]`` get the rotated x of the target (the heading's
+    frame), and the returned ``ly_near``, ``ly_crowd`` its y, for ``arctan2``.
+
+    Returns ``(j, count, cx, cy, ly_near, ly_crowd)``; ``j, count, cx, cy`` as
+    :func:`hfa_marl.envs.grid.senses` gives them. The final pass runs in original
+    order (``rank`` maps it to the sorted rows): one row gathered per agent,
+    sequential reads and writes of everything else."""
+    n = xs.shape[0]
+    big = np.int64(0x7FFFFFFFFFFFFFFF)
+    acc, key = _crowd_pass(order, xs, ys, bounds, nc, r2)
+    lone = np.empty(1, np.int64)  # a point with nobody within r2 (rings: rare)
+    j = np.empty(n, np.int64)
+    count = np.empty(n, np.int64)
+    cx = np.empty(n)
+    cy = np.empty(n)
+    ly_near = np.empty(n, np.float32)
+    ly_crowd = np.empty(n, np.float32)
+    one = np.float32(1.0)
+    zero = np.float32(0.0)
+    nan = np.nan
+    for i in range(n):
+        q = rank[i]
+        xi = x[i]
+        yi = y[i]
+        ci = c[i]
+        si = s[i]
+        # nearest-agent: distance and heading-frame offset (as _target)
+        kq = key[q, 3]
+        if kq != big:
+            ji = kq & 0xFFFFFFFF
+        elif rings:
+            lone[0] = i
+            found, _ = ring_nearest(
+                order, xs, ys, bounds, nc, size, x, y, lone, l2, limit
+            )
+            ji = found[0]
+        else:
+            ji = -1
+        j[i] = ji
+        if ji >= 0:
+            dx = x[ji] - xi
+            dy = y[ji] - yi
+            out[0, i] = np.sqrt(dx * dx + dy * dy)
+            out[1, i] = dx * ci + dy * si
+            ly_near[i] = dy * ci - dx * si
+        else:  # arctan2(0, 1) is the 0.0 of a target nothing senses
+            out[0, i] = far
+            out[1, i] = one
+            ly_near[i] = zero
+        # agents-near-me and the crowd's centroid
+        k = np.int64(acc[q, 0])
+        count[i] = k
+        out[2, i] = np.float32(k)
+        if k > 0:
+            mx = acc[q, 1] / k
+            my = acc[q, 2] / k
+            cx[i] = mx
+            cy[i] = my
+            dx = np.float32(mx) - xi
+            dy = np.float32(my) - yi
+            out[3, i] = np.sqrt(dx * dx + dy * dy)
+            out[4, i] = dx * ci + dy * si
+            ly_crowd[i] = dy * ci - dx * si
+        else:
+            cx[i] = nan
+            cy[i] = nan
+            out[3, i] = far
+            out[4, i] = one
+            ly_crowd[i] = zero
+    return j, count, cx, cy, ly_near, ly_crowd
 
 
 @_jit
@@ -342,21 +509,48 @@ def _list_from(
 
 
 @_jit
+def any_moved(x, y, x0, y0):  # pragma: no cover - compiled
+    """Whether any point's ``(x, y)`` differs from its ``(x0, y0)``: stops at the
+    first (in a tick of random actions, within the first few agents), where
+    numpy's version makes three passes over all of them."""
+    for i in range(x.shape[0]):
+        if x[i] != x0[i] or y[i] != y0[i]:
+            return True
+    return False
+
+
+@_jit
 def resolve_bodies(
-    xb, yb, x0s, y0s, bounds, nc, size, reach, r, obstacles, rounds, max_fix, lim2
+    xb,
+    yb,
+    order,
+    x0s,
+    y0s,
+    bounds,
+    nc,
+    size,
+    reach,
+    r,
+    obstacles,
+    rounds,
+    max_fix,
+    lim2,
+    x,
+    y,
 ):  # pragma: no cover
-    """Separate overlapping bodies in place, on a grid's sorted copies (the rule
-    is ``ForagingWorld._resolve_bodies``'s): ``rounds`` rounds of pairwise pushes,
-    then up to ``max_fix`` passes sending the displaced ends of pairs closer than
-    ``sqrt(lim2)`` back to their start ``(x0s, y0s)``. Returns False when pairs
-    were still too close after the last pass (the caller then sends every agent
-    back), and the positions.
+    """Separate overlapping bodies (the rule is ``ForagingWorld._resolve_bodies``'s)
+    on a grid's sorted copies: ``rounds`` rounds of pairwise pushes, then up to
+    ``max_fix`` passes sending the displaced ends of pairs closer than
+    ``sqrt(lim2)`` back to their start ``(x0s, y0s)`` (sorted order). Returns
+    False when pairs were still too close after the last pass (the caller then
+    sends every agent back); else True, the resolved positions written into
+    ``x, y`` (original order; only the agents that changed are written).
 
     The grid is binned at the proposed positions ``xb, yb`` (left as they are;
-    the resolved positions are new arrays) with cells of at least ``reach``.
-    Only pairs with a displaced end can overlap, so an agent's pairs are listed
-    when it is first displaced (moved, then pushed): with most agents standing
-    still, most pairs are never looked at."""
+    ``x, y`` hold them too) with cells of at least ``reach``. Only pairs with a
+    displaced end can overlap, so an agent's pairs are listed when it is first
+    displaced (moved, then pushed): with most agents standing still, most pairs
+    are never looked at, and the rounds only visit the agents pushed."""
     n = xb.shape[0]
     xs = xb.copy()
     ys = yb.copy()
@@ -371,35 +565,35 @@ def resolve_bodies(
     is_new = np.zeros(n, np.bool_)
     moved = np.empty(n, np.int64)
     nm = 0
-    for i in range(n):
-        if xs[i] != x0s[i] or ys[i] != y0s[i]:
-            moved[nm] = i
+    for q in range(n):
+        if xs[q] != x0s[q] or ys[q] != y0s[q]:
+            moved[nm] = q
             nm += 1
     pi = np.empty(max(1024, 4 * nm), np.int64)
     pj = np.empty(max(1024, 4 * nm), np.int64)
     pi, pj, k = _list_from(
         moved[:nm], listed, is_new, xb, yb, bounds, nc, size, reach2, pi, pj, 0
     )
-    lo_x = np.empty(n, np.float32)
-    hi_x = np.empty(n, np.float32)
-    lo_y = np.empty(n, np.float32)
-    hi_y = np.empty(n, np.float32)
-    for i in range(n):
-        lo_x[i] = max(xs[i] - m, zero32)
-        hi_x[i] = min(xs[i] + m, size32)
-        lo_y[i] = max(ys[i] - m, zero32)
-        hi_y[i] = min(ys[i] + m, size32)
     px = np.zeros(n)
     py = np.zeros(n)
     hit = np.zeros(n, np.bool_)
-    for _ in range(rounds):
-        ux_ = np.zeros(k, np.float32)
-        uy_ = np.zeros(k, np.float32)
-        on = np.zeros(k, np.bool_)
-        any_hit = False
+    pushed = np.empty(n, np.int64)
+    # pushed in the last round: after the first round a pair can only be on if
+    # an end was (a pair on in a round has both ends pushed; the others keep
+    # their positions), so only those pairs are measured again
+    prev = np.zeros(n, np.bool_)
+    npu = 0
+    broke = False
+    for rnd in range(rounds):
+        ux_ = np.empty(k, np.float32)
+        uy_ = np.empty(k, np.float32)
+        on = np.empty(k, np.int64)
+        h = 0
         for t in range(k):
             i = pi[t]
             j = pj[t]
+            if rnd > 0 and not (prev[i] or prev[j]):
+                continue
             ux = xs[i] - xs[j]
             uy = ys[i] - ys[j]
             d2 = ux * ux + uy * uy
@@ -418,33 +612,47 @@ def resolve_bodies(
                 uy = y0s[i] - y0s[j]
                 d = np.float32(np.hypot(ux, uy))
             push = (target - d) / (two * d) if d > zero32 else zero32
-            ux_[t] = ux * push
-            uy_[t] = uy * push
-            on[t] = True
-            any_hit = True
-        if not any_hit:
+            on[h] = t
+            ux_[h] = ux * push
+            uy_[h] = uy * push
+            h += 1
+        if not h:
+            broke = True
             break
+        for u in range(npu):
+            prev[pushed[u]] = False
         # summed in float64 per agent, all first ends then all second ends (as a
         # bincount over the concatenated ends would)
-        for t in range(k):
-            if on[t]:
-                i = pi[t]
-                px[i] += ux_[t]
-                py[i] += uy_[t]
-                hit[i] = True
-        for t in range(k):
-            if on[t]:
-                j = pj[t]
-                px[j] += -ux_[t]
-                py[j] += -uy_[t]
-                hit[j] = True
-        fresh = np.empty(n, np.int64)
-        nf = 0
-        for i in range(n):
+        npu = 0
+        for u in range(h):
+            i = pi[on[u]]
+            px[i] += ux_[u]
+            py[i] += uy_[u]
             if not hit[i]:
-                continue
-            nx = min(max(xs[i] + np.float32(px[i]), lo_x[i]), hi_x[i])
-            ny = min(max(ys[i] + np.float32(py[i]), lo_y[i]), hi_y[i])
+                hit[i] = True
+                pushed[npu] = i
+                npu += 1
+        for u in range(h):
+            j = pj[on[u]]
+            px[j] += -ux_[u]
+            py[j] += -uy_[u]
+            if not hit[j]:
+                hit[j] = True
+                pushed[npu] = j
+                npu += 1
+        fresh = np.empty(npu, np.int64)
+        nf = 0
+        for t in range(npu):  # each agent on its own: any order
+            i = pushed[t]
+            # the clamp box: the walls, and agent_radius around the binned place
+            nx = min(
+                max(xs[i] + np.float32(px[i]), max(xb[i] - m, zero32)),
+                min(xb[i] + m, size32),
+            )
+            ny = min(
+                max(ys[i] + np.float32(py[i]), max(yb[i] - m, zero32)),
+                min(yb[i] + m, size32),
+            )
             inside = False
             for o in range(obstacles.shape[0]):
                 ddx = np.float64(nx) - obstacles[o, 0]
@@ -458,45 +666,114 @@ def resolve_bodies(
             px[i] = 0.0
             py[i] = 0.0
             hit[i] = False
+            prev[i] = True
             if not listed[i]:
                 fresh[nf] = i
                 nf += 1
         if nf:
+            # listed in sorted order: the pair order fixes the float64 sums' order
+            new = np.sort(fresh[:nf])
             pi, pj, k = _list_from(
-                fresh[:nf], listed, is_new, xb, yb, bounds, nc, size, reach2, pi, pj, k
+                new, listed, is_new, xb, yb, bounds, nc, size, reach2, pi, pj, k
             )
-    for _ in range(max_fix):
-        if not send_back(pi[:k], pj[:k], xs, ys, x0s, y0s, lim2):
-            return True, xs, ys
-    return False, xs, ys
+    # the fix passes: every displaced end of a pair closer than sqrt(lim2) goes
+    # back to its start (all decided before any moves). A pair can only turn bad
+    # when an end was sent back by the last pass (a pair bad in that pass had its
+    # displaced ends sent back; the others did not move), so after the first
+    # pass only those pairs are measured. The same holds for the first pass and
+    # the last round, bad implying on (lim2 <= two_r2): only pairs with an end
+    # pushed by it, and none if it pushed nobody.
+    restrict = rounds > 0 and lim2 <= two_r2
+    if restrict and broke:
+        _write_back(xs, ys, xb, yb, order, x, y)
+        return True
+    last = prev if restrict else np.zeros(n, np.bool_)
+    back = np.zeros(n, np.bool_)
+    sent = pushed
+    fresh = np.empty(n, np.int64)
+    ns = npu if restrict else 0
+    for f in range(max_fix):
+        bad = 0
+        nb = 0
+        for t in range(k):
+            i = pi[t]
+            j = pj[t]
+            if (f > 0 or restrict) and not (last[i] or last[j]):
+                continue
+            dx = xs[i] - xs[j]
+            dy = ys[i] - ys[j]
+            if dx * dx + dy * dy < lim2:
+                di = xs[i] != x0s[i] or ys[i] != y0s[i]
+                dj = xs[j] != x0s[j] or ys[j] != y0s[j]
+                if di or dj:
+                    bad += 1
+                    if di and not back[i]:
+                        back[i] = True
+                        fresh[nb] = i
+                        nb += 1
+                    if dj and not back[j]:
+                        back[j] = True
+                        fresh[nb] = j
+                        nb += 1
+        if not bad:
+            _write_back(xs, ys, xb, yb, order, x, y)
+            return True
+        for t in range(ns):
+            last[sent[t]] = False
+        for t in range(nb):
+            i = fresh[t]
+            xs[i] = x0s[i]
+            ys[i] = y0s[i]
+            back[i] = False
+            last[i] = True
+        sent, fresh = fresh, sent
+        ns = nb
+    return False
 
 
 @_jit
-def send_back(pi, pj, x, y, x0, y0, lim2):  # pragma: no cover - compiled
-    """One fix pass: every displaced end of a pair closer than ``sqrt(lim2)`` goes
-    back to where it started the tick (all decided before any moves). Returns how
-    many pairs were too close."""
-    m = pi.shape[0]
-    n = x.shape[0]
-    back = np.zeros(n, np.bool_)
-    bad = 0
-    for k in range(m):
-        i = pi[k]
-        j = pj[k]
-        dx = x[i] - x[j]
-        dy = y[i] - y[j]
-        if dx * dx + dy * dy < lim2:
-            di = x[i] != x0[i] or y[i] != y0[i]
-            dj = x[j] != x0[j] or y[j] != y0[j]
-            if di or dj:
-                bad += 1
-                if di:
-                    back[i] = True
-                if dj:
-                    back[j] = True
-    if bad:
-        for i in range(n):
-            if back[i]:
-                x[i] = x0[i]
-                y[i] = y0[i]
-    return bad
+def _write_back(xs, ys, xb, yb, order, x, y):  # pragma: no cover - compiled
+    """Write the sorted positions that changed (bit for bit: -0.0 is not 0.0)
+    back to their agents' places in ``x, y``."""
+    xv = xs.view(np.int32)
+    yv = ys.view(np.int32)
+    xbv = xb.view(np.int32)
+    ybv = yb.view(np.int32)
+    for q in range(xs.shape[0]):
+        if xv[q] != xbv[q] or yv[q] != ybv[q]:
+            o = order[q]
+            x[o] = xs[q]
+            y[o] = ys[q]
+
+
+# ------------------------------------------------ the world's own frames
+# (ForagingWorld.relative for many agents; here so that envs has one compiled module)
+
+
+@_jit
+def frames(tx, ty, x, y, c, s, dist, lx, ly):  # pragma: no cover
+    """For every agent ``i`` the point ``(tx[i], ty[i])`` in its frame (position
+    ``(x[i], y[i])``, heading cosine and sine ``c[i]``, ``s[i]``): its distance
+    ``sqrt(dx*dx + dy*dy)`` and its rotated offsets ``lx = dx*c + dy*s``,
+    ``ly = dy*c - dx*s`` (``dx = tx - x``, ``dy = ty - y``), all in the arrays'
+    own precision and in that order of operations: the bits of the same numpy
+    formulas (a world's ``relative`` takes ``arctan2(ly, lx)`` with numpy), in
+    one pass instead of a dozen."""
+    for i in range(x.shape[0]):
+        dx = tx[i] - x[i]
+        dy = ty[i] - y[i]
+        dist[i] = np.sqrt(dx * dx + dy * dy)
+        ci = c[i]
+        si = s[i]
+        lx[i] = dx * ci + dy * si
+        ly[i] = dy * ci - dx * si
+
+
+@_jit
+def fold_pi(ang, pi):  # pragma: no cover
+    """``ang`` (after ``np.arctan2``) with every value ``>= pi`` made ``-pi``: the
+    world's angle convention (+pi is -pi), in place, one pass (numpy's
+    ``putmask`` of a comparison is two and a mask)."""
+    for i in range(ang.shape[0]):
+        if ang[i] >= pi:
+            ang[i] = -pi

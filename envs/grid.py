@@ -12,8 +12,9 @@ pass is a loop over candidates with a test per pair, which numpy can only do as
 ~30 whole-array passes over index arrays it first has to build (the previous
 version of this module did exactly that: ~70 ms a step for the crowd senses of
 100,000 agents, ~20 ms for their bodies; compiled, ~11 and ~5 ms, with the same
-bits). Numba is imported the first time a grid is built, so a world whose agents
-never meet never loads it.
+bits; now ~7 ms for the senses with the world's five agent columns
+(:func:`agent_columns`) and ~4 ms for the bodies). Numba is imported the first
+time a grid is built, so a world whose agents never meet never loads it.
 
 Crowding costs time, never memory: a jam of k points in one cell is k**2 / 2
 distance checks in a loop (no candidate arrays), and bodies bound the density.
@@ -30,6 +31,7 @@ import numpy as np
 CELLS_PER_POINT = 4
 
 _kernels: ModuleType | None = None
+_NOTHING = (np.empty(0, np.float32), np.empty(0, np.float32))
 
 
 def _k() -> ModuleType:
@@ -50,10 +52,19 @@ class Grid:
     ``CELLS_PER_POINT`` cells per point, and at most ``2**15`` a side): results
     never depend on the cell size, only the work does. ``order`` lists the points
     by cell (row-major, then by index); ``xs``/``ys`` are their coordinates in that
-    order and ``bounds[c]`` is where cell ``c``'s run starts.
+    order and ``bounds[c]`` is where cell ``c``'s run starts. ``carry``: two more
+    per-point arrays (float32, original order) to sort along, as ``carried``.
     """
 
-    def __init__(self, x: np.ndarray, y: np.ndarray, size: float, cell: float):
+    def __init__(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        size: float,
+        cell: float,
+        with_rank: bool = False,
+        carry: tuple[np.ndarray, np.ndarray] | None = None,
+    ):
         x = np.ascontiguousarray(x, dtype=np.float32)
         y = np.ascontiguousarray(y, dtype=np.float32)
         n = len(x)
@@ -68,15 +79,26 @@ class Grid:
         self.cell = self.size / nc
         self.x = x
         self.y = y
-        self.order, self.xs, self.ys, self.bounds = _k().bin_cells(x, y, self.size, nc)
-        self._rank: np.ndarray | None = None
+        u, v = (
+            _NOTHING
+            if carry is None
+            else (np.ascontiguousarray(a, dtype=np.float32) for a in carry)
+        )
+        self.order, rank, self.xs, self.ys, self.bounds, us, vs = _k().bin_cells(
+            x, y, self.size, nc, with_rank, u, v
+        )
+        self._rank: np.ndarray | None = rank if with_rank else None
+        #: ``carry``'s two arrays in ``order`` (empty without ``carry``)
+        self.carried: tuple[np.ndarray, np.ndarray] = (us, vs)
 
     @property
     def rank(self) -> np.ndarray:
-        """(n,) int64: the position of each point (original index) in ``order``."""
+        """(n,) int32: the position of each point (original index) in ``order``
+        (written by the binning itself with ``with_rank``, a sequential write;
+        else scattered from ``order`` when first asked)."""
         if self._rank is None:
-            self._rank = np.empty(self.n, dtype=np.int64)
-            self._rank[self.order] = np.arange(self.n)
+            self._rank = np.empty(self.n, dtype=np.int32)
+            self._rank[self.order] = np.arange(self.n, dtype=np.int32)
         return self._rank
 
     def occupancy(self) -> np.ndarray:
@@ -120,6 +142,47 @@ def senses(
             best_j[rest] = _rings(grid, rest, limit)[0]
     with np.errstate(invalid="ignore", divide="ignore"):
         return count, rows[:, 1] / count, rows[:, 2] / count, best_j
+
+
+def agent_columns(
+    grid: Grid,
+    radius: float,
+    limit: float,
+    c: np.ndarray,
+    s: np.ndarray,
+    far: float,
+    out: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """:func:`senses` and the world's five agent columns from them in one compiled
+    pass (``out`` (5, n) float32; see ``_grid_kernels.agent_columns``): the
+    numpy version of the columns cost as much again as the crowd pass itself, in
+    gathers, masks and casts of whole arrays.
+
+    Returns ``(j, count, cx, cy, ly_near, ly_crowd)``: ``senses``' four and the
+    heading-frame y of the two targets (``out[1]`` and ``out[4]`` hold their x),
+    for the arctangents, which stay in numpy."""
+    _covers(grid, radius)
+    r2 = np.float32(float(radius) ** 2)
+    l2 = np.float32(np.inf if math.isinf(limit) else float(limit) ** 2)
+    return _k().agent_columns(
+        grid.order,
+        grid.rank,
+        grid.xs,
+        grid.ys,
+        grid.bounds,
+        grid.nc,
+        grid.size,
+        r2,
+        radius < limit,
+        l2,
+        float(limit),
+        grid.x,
+        grid.y,
+        np.ascontiguousarray(c, dtype=np.float32),
+        np.ascontiguousarray(s, dtype=np.float32),
+        np.float32(far),
+        out,
+    )
 
 
 def distance2(grid: Grid, j: np.ndarray) -> np.ndarray:

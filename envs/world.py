@@ -752,37 +752,50 @@ class ForagingWorld:
         out: np.ndarray,
     ) -> None:
         """nearest-agent (within sight), agents-near-me and the crowd's centroid
-        (within crowd_radius and sight)."""
-        n = len(x)
-        far = self.no_food_distance
-        j, count, cx, cy = self._agent_senses()
+        (within crowd_radius and sight).
+
+        The senses and all but the arctangents of ``_target`` for the two targets
+        come from one compiled pass (``_grid.agent_columns``, the same bits):
+        ``out[1]`` and ``out[4]`` arrive holding the rotated x."""
+        cfg = self._config
+        radius = min(cfg.crowd_radius, cfg.sight_range)
+        grid = _grid.Grid(x, y, cfg.arena_size, radius, with_rank=True)
+        j, count, cx, cy, ly_near, ly_crowd = _grid.agent_columns(
+            grid, radius, cfg.sight_range, c, s, self.no_food_distance, out
+        )
         self._agent_cache = (j, count, cx, cy)
-        found = j >= 0
-        jj = np.where(found, j, np.arange(n))
-        _target(x.take(jj), y.take(jj), x, y, c, s, out[0], out[1])
-        out[0][~found] = far
-        out[1][~found] = 0.0
-        out[2] = count
-        some = count > 0
-        cx = np.where(some, cx, x).astype(np.float32)
-        cy = np.where(some, cy, y).astype(np.float32)
-        _target(cx, cy, x, y, c, s, out[3], out[4])
-        out[3][~some] = far
-        out[4][~some] = 0.0
+        for ang, ly in ((out[1], ly_near), (out[4], ly_crowd)):
+            np.arctan2(ly, ang, out=ang)
+            np.putmask(ang, ang >= PI32, -PI32)  # as _target: -pi, not +pi
 
     # ------------------------------------------------------ spatial protocol
-    def target_positions(self, target: str) -> tuple[np.ndarray, np.ndarray]:
+    def target_positions(
+        self, target: str, *, indexed: bool = False
+    ) -> tuple[np.ndarray, ...]:
         """Where the ground target ``target`` is as each agent senses it now: (n, 2)
         float32 positions and (n,) bools, False where the agent senses none (no
         food left or none in sight, no other agent in sight, an empty crowd).
 
         Targets: ``station``, ``nearest-food``, the waypoints, ``nearest-agent``
         and ``crowd`` (the last two whether or not ``sense_agents`` adds their
-        columns)."""
+        columns).
+
+        ``indexed=True``: ``(table, which, ok)`` instead, agent ``i`` sensing
+        ``table[which[i]]`` where ``ok[i]`` (the world's own arrays, not to be
+        written, valid until it changes): for ``nearest-food`` the patches and
+        each agent's nearest, so a team reads them without an (n, 2) table."""
         self._require_reset()
         if self._stale:
             self._observe()
         n = self.n_agents
+        if indexed:
+            if target == "nearest-food" and len(self._amounts):
+                # with limited sight the pass's _seen is ok (all False if no food)
+                ok = self._seen if math.isfinite(self._config.sight_range) else (
+                    np.full(n, (self._amounts > 0).any()))
+                return self._patch_xy.T, self._near, ok
+            pos, ok = self.target_positions(target)
+            return pos, np.arange(n), ok
         pos = np.zeros((n, 2), dtype=np.float32)
         if target == "station":
             pos[:] = self._station
@@ -830,11 +843,17 @@ class ForagingWorld:
         raise ValueError(f"Unknown target {target!r}; known: {known}.")
 
     def relative(
-        self, points: np.ndarray, valid: np.ndarray
+        self,
+        points: np.ndarray,
+        valid: np.ndarray,
+        *,
+        out: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """``distance-to`` and ``angle-to`` values (float32, the columns'
         conventions) of ``points[i]`` from agent ``i``; where ``valid`` is False,
-        the values of a target nothing senses (``no_food_distance`` and 0.0)."""
+        the values of a target nothing senses (``no_food_distance`` and 0.0).
+        ``out``: two (n,) float32 arrays to write them into (a team's columns of
+        its members' rows: no copy), returned."""
         self._require_reset()
         n = self.n_agents
         pts = np.asarray(points, dtype=np.float32).reshape(n, 2)
@@ -845,9 +864,24 @@ class ForagingWorld:
             s = np.sin(self._h)
         else:  # the observation pass's, of the same headings
             c, s = self._cos, self._sin
-        dist = np.empty(n, dtype=np.float32)
-        ang = np.empty(n, dtype=np.float32)
-        _target(pts[:, 0], pts[:, 1], x, y, c, s, dist, ang)
+        if out is None:
+            dist = np.empty(n, dtype=np.float32)
+            ang = np.empty(n, dtype=np.float32)
+        else:
+            dist, ang = out
+            if dist.shape != (n,) or ang.shape != (n,) or not (
+                    dist.dtype == ang.dtype == np.float32):
+                raise ValueError("relative: out must be two (n,) float32 arrays")
+        if n >= 512 and c.dtype == s.dtype == np.float32:
+            # many agents (a team's members): _target's formulas in one compiled
+            # pass (numba, loaded here), the arctangent numpy's; the same bits
+            k = _grid._k()
+            ly = np.empty(n, dtype=np.float32)
+            k.frames(pts[:, 0], pts[:, 1], x, y, c, s, dist, ang, ly)
+            np.arctan2(ly, ang, out=ang)
+            k.fold_pi(ang, PI32)  # as _target: -pi, not +pi
+        else:
+            _target(pts[:, 0], pts[:, 1], x, y, c, s, dist, ang)
         if not ok.all():
             dist[~ok] = self.no_food_distance
             ang[~ok] = 0.0
@@ -961,24 +995,21 @@ class ForagingWorld:
         cfg = self._config
         n = cfg.n_agents
         r = cfg.agent_radius
-        if n < 2 or not ((x != x0) | (y != y0)).any():
+        if n < 2 or not _grid._k().any_moved(x, y, x0, y0):
             return
         slack = max(math.sqrt(2.0) * r, cfg.speed) * (1 + 1e-6)
         reach = 2 * r + 2 * slack + 1e-6 * cfg.arena_size
-        grid = _grid.Grid(x, y, cfg.arena_size, reach)
-        # on the grid's sorted copies: the two ends of a pair are near in memory
-        order = grid.order
-        x0s, y0s = x0.take(order), y0.take(order)
+        grid = _grid.Grid(x, y, cfg.arena_size, reach, carry=(x0, y0))
+        x0s, y0s = grid.carried
+        # on the grid's sorted copies: the two ends of a pair are near in memory;
+        # the kernel writes the agents it displaced back into (x, y) itself
         obstacles = self._obstacles.astype(np.float64).reshape(-1, 3)
         lim = np.float32(min_distance(r) ** 2)
-        ok, xs, ys = _grid._k().resolve_bodies(
-            grid.xs, grid.ys, x0s, y0s, grid.bounds, grid.nc, grid.size, reach, r,
-            obstacles, COLLISION_ROUNDS, _MAX_FIX_PASSES, lim,
+        ok = _grid._k().resolve_bodies(
+            grid.xs, grid.ys, grid.order, x0s, y0s, grid.bounds, grid.nc, grid.size,
+            reach, r, obstacles, COLLISION_ROUNDS, _MAX_FIX_PASSES, lim, x, y,
         )
-        if ok:
-            x[order] = xs
-            y[order] = ys
-        else:
+        if not ok:
             x[:] = x0
             y[:] = y0
 

@@ -41,7 +41,14 @@ teams with ``share=True`` passes its own targets down: a squad's ``team-food`` i
 then its coordinator's (what any agent of the whole team sees), so targets compose.
 The nearest patch per team is found by compiled loops
 (:mod:`hfa_marl._team_kernels`, numba, imported the first time a team builds a
-target), bit for bit the numpy formulas they replaced.
+target), bit for bit the numpy formulas they replaced; they read the world's own
+index of what each agent senses when it offers one (``target_positions(...,
+indexed=True)``), and ``relative`` writes the members' columns in place. The
+members' rows are not copied into one table a tick: a member runtime reads the
+world's columns where they are and the team-target columns beside them
+(``VectorRuntime.step(obs, extra=...)``); only when it cannot (few members, rows
+not column-major) are the columns it reads copied into the view
+(:meth:`Team._member_view` is the reference).
 
 **Atomic behaviors** (``Team.actions``) are *commands*: "run behavior X with bindings
 Y on every member". A command is a library behavior of the member world with its
@@ -162,6 +169,35 @@ def _kernels() -> ModuleType:
 
         _compiled = k
     return _compiled
+
+
+def _takes(method: object, keyword: str) -> bool:
+    """Whether a (world's) method accepts ``keyword``: the optional, faster forms of
+    the Spatial protocol (``target_positions(indexed=)``, ``relative(out=)``)."""
+    import inspect
+
+    key = (getattr(method, "__func__", method), keyword)
+    got = _TAKES.get(key)
+    if got is None:
+        try:
+            got = keyword in inspect.signature(method).parameters  # type: ignore
+        except (TypeError, ValueError):
+            got = False
+        _TAKES[key] = got
+    return got
+
+
+_TAKES: dict[tuple[object, str], bool] = {}
+#: ``which`` of a world that gives one position per agent (no index)
+_NO_INDEX = np.zeros(0, dtype=np.intp)
+
+
+def _gather(table: np.ndarray, which: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """(n, 2) positions ``table[which]`` where ``ok``, zero elsewhere (as
+    ``target_positions`` gives them)."""
+    pos = np.zeros((len(which), 2), dtype=table.dtype)
+    pos[ok] = table[which[ok]]
+    return pos
 
 
 def sees_column(target: str) -> str:
@@ -320,6 +356,32 @@ def _restart(rt: VectorRuntime, who: np.ndarray, keys: np.ndarray) -> None:
         dn[who] = False
     rt.ticks[who] = 0
     rt.keys[who] = keys
+
+
+def _fill(buf: np.ndarray, sources: tuple[np.ndarray, list], copied: set[int],
+          columns: Sequence[int] | None) -> None:
+    """Copy ``columns`` (None: all) into the view ``buf`` but those ``copied``:
+    ``sources`` is the members' rows (the first columns) and, per later column,
+    ``(column, rows)`` (``rows``: None or the members' rows of a column of every
+    bottom row), None if already there."""
+    rows, extra = sources
+    c = rows.shape[1]
+    for j in range(c + len(extra)) if columns is None else columns:
+        if j not in copied:
+            if j < c:
+                buf[:, j] = rows[:, j]
+            elif (src := extra[j - c]) is not None:
+                col, sel = src
+                buf[:, j] = col if sel is None else col[sel]
+            copied.add(j)
+
+
+def _step(rt: VectorRuntime, rows: np.ndarray, who: np.ndarray | None,
+          extra: np.ndarray | None) -> np.ndarray:
+    """``rt.step`` of the members ``who`` (None: all), ``extra`` columns apart."""
+    if extra is None:
+        return rt.step(rows) if who is None else rt.step(rows, who)
+    return rt.step(rows, who, extra=extra)
 
 
 class Team:
@@ -524,6 +586,10 @@ class Team:
         self._stat_of = np.asarray(stat_of, dtype=np.intp)
         self._col_pos = np.asarray([pos[c] for c in col_of], dtype=np.intp)
         self._stats_needed = sorted(set(stat_of))
+        #: (statistic, position in ``_used``) of each aggregate, grouped by column
+        self._used_list = [int(c) for c in used]
+        self._pairs = [(s, pos[c])
+                       for s, c in zip(stat_of, col_of, strict=True)]
 
     def _init_index(self) -> None:
         """Index arrays a tick would otherwise re-derive, made once: our agents of
@@ -561,6 +627,15 @@ class Team:
         #: valid), set by the targets pass of a tick
         self._target_cols: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._view: np.ndarray | None = None  # the members' rows, reused a tick
+        #: what each set of commands in use reads (see _reads_of)
+        self._reads: dict[tuple[int, ...], tuple] = {}
+        #: the view and its columns ``relative`` wrote this tick (no copy needed)
+        self._in_place: tuple[np.ndarray | None, set[int]] = (None, set())
+        #: the kernels' buffers per sensed target, kept across ticks (fresh ones
+        #: cost page faults); what they return (a target's positions for every
+        #: agent) depends on the sensed target only, so two team targets of one
+        #: sensed target may share them
+        self._scratch: dict[str, tuple[np.ndarray, ...]] = {}
 
     def _teams_of_agents(self) -> np.ndarray:
         if not isinstance(self.world, Team):
@@ -569,6 +644,22 @@ class Team:
         of_row[self.members] = self.team_of
         lower = self.world._agent_team
         return np.where(lower >= 0, of_row[np.maximum(lower, 0)], -1)
+
+    @property
+    def _rows(self) -> np.ndarray | None:
+        """What the members' runtimes step on this tick (set by :meth:`sense`,
+        None once :meth:`command` took it): the members' rows, with the team-target
+        columns if any. Read from outside, the whole view; :meth:`command` copies
+        only the columns its runtimes read (:meth:`_fill`)."""
+        if self._lazy is not None:
+            self._fill(None)
+        return self._sensed
+
+    @_rows.setter
+    def _rows(self, rows: np.ndarray | None) -> None:
+        self._sensed = rows
+        self._lazy: tuple | None = None  # the view's sources, not yet copied
+        self._copied: set[int] = set()
 
     # -- world protocol -------------------------------------------------------------
 
@@ -607,7 +698,7 @@ class Team:
         #: how many times each team has been issued each command
         self.issued = np.zeros((self.n_teams, len(self.commands)), dtype=np.int64)
         self._last = np.full(self.n_teams, self.idle, dtype=np.int64)
-        self._rows: np.ndarray | None = None
+        self._rows = None
         if isinstance(self.world, Team):
             self.world.reset_members(self._rng)
 
@@ -632,7 +723,7 @@ class Team:
         Returns the teams' rows, each team's reward (the sum of its agents'), and
         whether all of a team's agents terminated / truncated."""
         bottom = self.bottom
-        if self._rows is None:
+        if self._sensed is None:
             self.sense(bottom.observe())
         actions = np.full(bottom.n_agents, bottom.actions.index(IDLE), dtype=np.int64)
         actions[self.agents] = self.command(commands)
@@ -687,18 +778,49 @@ class Team:
         self._rows = rows
         starts = self._starts
         out = np.empty((self.n_teams, len(self.columns)))
-        out[:, 0] = np.add.reduceat(self.member_done().astype(np.float64),
-                                    starts) / self.sizes
+        used = self._in_use
+        rt = self._runtimes[used[0]] if len(used) == 1 and used[0] >= 0 else None
+        # counts of 0/1 are exact in any order: integer sums, then the division
+        # (the float64 sums of member_done()'s reference, bit for bit)
+        done = rt.done[0] if rt is not None else self.member_done()
+        np.divide(np.add.reduceat(done, starts, dtype=np.intp), self.sizes,
+                  out=out[:, 0])
         k = len(self.targets)
         if len(self._used):
-            out[:, 1:len(self.columns) - k] = self._aggregates(rows)
+            self._aggregates(rows, out[:, 1:len(self.columns) - k])
         if k:
             out[:, len(self.columns) - k:] = self._sees
         if self._target_cols:  # the members see the team targets too
-            self._rows = self._member_view(rows)
+            self._stage_view(rows)
         return out
 
-    def _aggregates(self, rows: np.ndarray) -> np.ndarray:
+    def _aggregates(self, rows: np.ndarray, out: np.ndarray | None = None
+                    ) -> np.ndarray:
+        """(n_teams, aggregates) of the members' rows: :meth:`_aggregates_reference`
+        one column at a time (a float64 copy of each column read, one 1-D
+        ``reduceat`` per statistic: the same sums as the 2-D reduction, without
+        its gathers and the (stats, teams, columns) table). ``out``: where to
+        write them (a slice of the teams' rows)."""
+        starts, sizes = self._starts, self.sizes
+        if out is None:
+            out = np.empty((self.n_teams, len(self._stat_of)))
+        x = pos = None
+        for i, (s, p) in enumerate(self._pairs):
+            if p != pos:
+                pos = p
+                x = rows[:, self._used_list[p]].astype(np.float64)
+            if s == 0:  # mean
+                np.divide(np.add.reduceat(x, starts), sizes, out=out[:, i])
+            elif s == 1:
+                out[:, i] = np.minimum.reduceat(x, starts)
+            elif s == 2:
+                out[:, i] = np.maximum.reduceat(x, starts)
+            else:
+                np.divide(np.add.reduceat((x > 0).astype(np.float64), starts),
+                          sizes, out=out[:, i])
+        return out
+
+    def _aggregates_reference(self, rows: np.ndarray) -> np.ndarray:
         """(n_teams, aggregates) of the members' rows, one reduction per statistic
         for all columns and teams."""
         x = rows[:, self._used].astype(np.float64)
@@ -739,12 +861,81 @@ class Team:
                 j += 1
         return buf
 
+    def _view_buffer(self, m: int, c: int, dtype: np.dtype) -> np.ndarray:
+        """The members' view, (m, c + 3 per team target), column-major, kept."""
+        shape = (m, c + 3 * len(self.targets))
+        buf = self._view
+        if buf is None or buf.shape != shape or buf.dtype != dtype:
+            # zeros: columns no runtime reads keep what they hold, never garbage
+            buf = self._view = np.zeros(shape, dtype=dtype, order="F")
+        return buf
+
+    def _stage_view(self, rows: np.ndarray) -> None:
+        """:meth:`_member_view` (its reference), the copying left to when
+        :meth:`command` knows which runtimes step (:meth:`_fill`: only the columns
+        they read, a fraction of the view; copying all of it was most of its
+        cost). Team-target columns ``relative`` wrote in place need no copy."""
+        m, c = rows.shape
+        dtype = np.result_type(rows.dtype, np.float32,
+                               *(col.dtype for cols in self._target_cols
+                                 for col in cols[:2]))
+        buf = self._view_buffer(m, c, dtype)
+        sel = None if self._all_rows else self.members
+        src: list[tuple[np.ndarray, np.ndarray | None] | None] = []
+        in_place = self._in_place[1] if self._in_place[0] is buf else ()
+        j = c
+        for cols in self._target_cols:
+            for col in cols:
+                # None: relative wrote it in place (out=)
+                src.append(None if j in in_place else (col, sel))
+                j += 1
+        self._rows = buf
+        self._lazy = (rows, src)
+
+    def _fill(self, columns: Sequence[int] | None) -> None:
+        """Copy the view's ``columns`` (None: all) into the staged view."""
+        if self._lazy is not None and self._sensed is not None:
+            _fill(self._sensed, self._lazy, self._copied, columns)
+            if columns is None:
+                self._lazy = None
+
+    def _reads_of(self, used: Sequence[int]
+                  ) -> tuple[list[int], list[VectorRuntime], list[int]]:
+        """The view's columns the runtimes of commands ``used`` read, those
+        runtimes, and the columns read past the member world's own."""
+        key = tuple(used)
+        got = self._reads.get(key)
+        if got is None:
+            runtimes = [rt for k in used if k >= 0
+                        and (rt := self._runtimes[k]) is not None]
+            need = sorted({j for rt in runtimes for j in rt.reads})
+            c = len(self.member_columns)
+            got = self._reads[key] = (need, runtimes, [j for j in need if j >= c])
+        return got
+
+    def _relative_out(self, obs: np.ndarray, j: int
+                      ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Where ``relative`` may write team target ``j``'s distance and angle: the
+        view's own columns, when the members are every bottom row in order and
+        the view is float32 (None: it returns new arrays, copied later)."""
+        bottom = self.bottom
+        if not (self._all_rows and obs.dtype == np.float32 and obs.ndim == 2
+                and _takes(bottom.relative, "out")):  # type: ignore[attr-defined]
+            return None
+        m, c = obs.shape
+        buf = self._view_buffer(m, c, np.dtype(np.float32))
+        if self._in_place[0] is not buf:
+            self._in_place = (buf, set())
+        self._in_place[1].update((c + 3 * j, c + 3 * j + 1))
+        return buf[:, c + 3 * j], buf[:, c + 3 * j + 1]
+
     def _compute_targets(self, obs: np.ndarray) -> None:
         """Each team target of each team, and what each member sees of it."""
         if not self.targets:
             return
         bottom = self.bottom
         cols = []
+        self._in_place = (None, set())
         for j, (name, sensed) in enumerate(self.targets.items()):
             if self._shared is not None and name in self._shared:
                 xy, valid = self._shared[name]
@@ -757,7 +948,11 @@ class Team:
             if self.share:
                 self.world._shared[name] = (xy, valid)  # type: ignore[union-attr]
             if not isinstance(self.world, Team):
-                dist, ang = bottom.relative(xy, valid)  # type: ignore[attr-defined]
+                out = self._relative_out(obs, j)
+                if out is None:
+                    dist, ang = bottom.relative(xy, valid)  # type: ignore
+                else:
+                    dist, ang = bottom.relative(xy, valid, out=out)  # type: ignore
                 cols.append((dist, ang, valid))
         self._target_cols = cols
 
@@ -770,21 +965,44 @@ class Team:
         loops over the agents around one ``np.hypot`` of the few candidates that may
         be nearest), bit for bit :meth:`_team_target_numpy`, which it falls back to
         for positions that are not float or not finite."""
-        pos, ok = bottom.target_positions(sensed)
-        pos, ok = np.asarray(pos), np.asarray(ok, dtype=bool)
-        me = np.asarray(bottom.positions)
-        if pos.dtype in _FLOATS and me.dtype in _FLOATS and pos.ndim == me.ndim == 2:
+        n = int(bottom.n_agents)  # type: ignore[attr-defined]
+        if _takes(bottom.target_positions, "indexed"):
+            # the world's own index of what each agent senses: no (n, 2) table
+            table, which, ok = bottom.target_positions(  # type: ignore[call-arg]
+                sensed, indexed=True)
+        else:
+            table, ok = bottom.target_positions(sensed)
+            which = _NO_INDEX
+        me = bottom.positions
+        if type(table) is not np.ndarray or type(me) is not np.ndarray:
+            table, me = np.asarray(table), np.asarray(me)
+        if type(ok) is not np.ndarray or ok.dtype != np.bool_:
+            ok = np.asarray(ok, dtype=bool)
+        if type(which) is not np.ndarray or which.dtype != np.intp:
+            which = np.asarray(which, dtype=np.intp)
+        if (table.dtype in _FLOATS and me.dtype in _FLOATS
+                and table.ndim == me.ndim == 2):
             k = _kernels()
-            n = int(bottom.n_agents)  # type: ignore[attr-defined]
-            ta, order, starts, count = (self._ta, self._korder, self._kstarts,
-                                        self._kcount)
+            ta = self._ta
             direct = self._tall and self._torder is None
-            got, dx, dy, cand, team = k.near_candidates(
-                pos, ok, me, ta, order, starts, count, direct)
+            scratch = self._scratch.get(sensed)
+            if scratch is None or scratch[4].dtype != table.dtype:
+                m = len(ta)
+                scratch = self._scratch[sensed] = (
+                    np.empty(m), np.empty(m), np.empty(m, np.int64),
+                    np.empty(m, np.int64),
+                    # (n, 2) column-major: ``relative`` reads x and y as columns
+                    np.empty((2, n), table.dtype).T, np.empty(n, np.bool_))
+            dx, dy, cand, team, xy, valid = scratch
+            got, dx, dy, cand, team = k.near_indexed(
+                table, which, ok, me, ta, self._korder, self._kstarts, self._kcount,
+                direct, dx, dy, cand, team)
             if got >= 0:
                 h = np.hypot(dx[:got], dy[:got])
-                return k.spread(h, cand, team, got, pos, ta, order, starts, count,
-                                n, direct, self._tall)
+                return k.spread_indexed(h, cand, team, got, table, which, ta,
+                                        self._korder, self._kstarts, self._kcount, n,
+                                        direct, self._tall, xy, valid)
+        pos = table if not len(which) else _gather(table, which, ok)
         return self._team_target_numpy(bottom, sensed, pos, ok, me)
 
     def _team_target_numpy(
@@ -866,9 +1084,10 @@ class Team:
         """Apply one controller action per team (indices into ``actions``) and
         advance the members one tick. Returns one atomic action per agent of the
         bottom world listed in :attr:`agents` (the bottom world is not stepped)."""
-        if self._rows is None:
+        if self._sensed is None:
             raise HFAError("Team.command: call sense(obs) first, once every tick")
-        rows, self._rows = self._rows, None
+        rows, lazy, copied = self._sensed, self._lazy, self._copied
+        self._rows = None
         cmd = np.array(commands, dtype=np.int64).reshape(-1)  # a copy: kept as _last
         if cmd.shape != (self.n_teams,) or cmd.min() < 0 or cmd.max() > self.idle:
             raise ValueError(
@@ -890,10 +1109,21 @@ class Team:
             self._in_use = np.unique(self.current).tolist()  # per team, not member
         cur = self.current
         used = self._in_use
+        extra = None
+        if lazy is not None:  # the view's columns: only those its runtimes read
+            need, runtimes, later = self._reads_of(used)
+            own = lazy[0]
+            if runtimes and all(rt.takes_extra(own) for rt in runtimes):
+                # the members' own columns read where they are (the world's
+                # observation), the team-target ones from the view: no copy
+                _fill(rows, lazy, copied, later)
+                rows, extra = own, rows[:, own.shape[1]:]
+            else:
+                _fill(rows, lazy, copied, need)
         mc = None if len(used) == 1 else cur.take(self.team_of)
         rt = self._runtimes[used[0]] if mc is None and used[0] >= 0 else None
         if rt is not None:  # one behavior for every member: its actions as they are
-            out = rt.step(rows).astype(np.int64)
+            out = np.asarray(_step(rt, rows, None, extra), dtype=np.int64)  # fresh
             used = []
         else:
             out = np.full(len(self.members), self._member_idle, dtype=np.int64)
@@ -905,10 +1135,12 @@ class Team:
             if rt is None:
                 out[slice(None) if who is None else who] = self._atomic[k]
             elif who is None:
-                out[:] = rt.step(rows)
+                out[:] = _step(rt, rows, None, extra)
             else:
-                out[who] = rt.step(rows, who)
+                out[who] = _step(rt, rows, who, extra)
         if isinstance(self.world, Team):
+            if self._all_rows:  # every lower team, in order: ``out`` is their row
+                return self.world.command(out)
             lower = np.full(self.world.n_teams, self.world.idle, dtype=np.int64)
             lower[self.members] = out
             return self.world.command(lower)

@@ -67,7 +67,13 @@ class Spatial(Protocol):
     agents are, where a ground target is as each agent senses it, and the distance
     and bearing of points from each agent in the world's own column conventions. The
     core computes nothing spatial itself; a world without this offers no team
-    targets."""
+    targets.
+
+    Two optional, faster forms a world may also accept (a team checks the
+    signature and uses them if present; nothing else needs them):
+    ``target_positions(target, indexed=True) -> (table, which, ok)`` (agent ``i``
+    senses ``table[which[i]]`` where ``ok[i]``: no (n, 2) table a tick) and
+    ``relative(points, valid, out=(dist, ang))`` (written in place)."""
 
     @property
     def positions(self) -> np.ndarray:

@@ -528,6 +528,11 @@ class VectorRuntime:
             behavior, self.columns, self.actions, top_binding(behavior, bind)
         )
         self.root = self.nodes[0]
+        #: every world column the hierarchy may read (its nodes' feature columns,
+        #: which its trees and functions read from): a caller that builds ``obs``
+        #: may leave the other columns stale (:meth:`Team.command` copies these only)
+        self.reads: tuple[int, ...] = tuple(sorted(
+            {int(c) for nd in self.nodes for c in nd.cols}))
         self.n = 0
         self.reset(np.zeros(0, dtype=np.uint64))
 
@@ -550,19 +555,40 @@ class VectorRuntime:
         obs: np.ndarray,
         idx: np.ndarray | None = None,
         root_next: np.ndarray | int | None = None,
+        *,
+        extra: np.ndarray | None = None,
     ) -> np.ndarray:
         """One tick for the agents ``idx`` (default: all); ``obs`` has one row per
         agent of the runtime (all world columns). Returns their action indices.
 
         ``root_next`` (one state index, or one per agent of ``idx``) replaces the
         root's own transition this tick: the root goes there, its children still
-        take their own (how a group mirrors a demonstrated agent)."""
+        take their own (how a group mirrors a demonstrated agent).
+
+        ``extra``: the last columns, apart (``obs`` then has the others): a team's
+        members step on the world's own observation and the team-target columns
+        without the two being copied into one table, when :meth:`takes_extra`
+        (else they are joined here)."""
         if type(obs) is not np.ndarray:
             obs = np.asarray(obs)
-        if obs.ndim != 2 or obs.shape[0] != self.n or obs.shape[1] != len(self.columns):
+        cols: dict = {}  # the tick's columns, read once (see _column)
+        width = obs.shape[1] if obs.ndim == 2 else -1
+        if extra is not None:
+            extra = np.asarray(extra)
+            if extra.ndim != 2 or width < 0 or len(extra) != len(obs):
+                raise ValueError(f"extra columns must be one row per agent, got "
+                                 f"{extra.shape} beside {obs.shape}")
+            if self.takes_extra(obs):
+                cols["extra"] = (width, extra)
+                width += extra.shape[1]
+            else:
+                obs = np.concatenate([obs, extra], axis=1)
+                width = obs.shape[1]
+        if width != len(self.columns) or obs.shape[0] != self.n:
             raise ValueError(
                 f"observations must have shape ({self.n}, {len(self.columns)}), "
-                f"got {obs.shape}"
+                f"got {obs.shape}" + ("" if extra is None else
+                                      f" and {extra.shape} extra")
             )
         n = self.n
         forced = None
@@ -595,7 +621,7 @@ class VectorRuntime:
                 full[idx] = forced
                 forced = full
         if n and (active is None or active.any()):
-            self._decide(self.root, active, {}, obs, forced)
+            self._decide(self.root, active, cols, obs, forced)
         actions = self._actions
         self._perform(self.root, performing, actions)
         if idx is None:
@@ -603,6 +629,19 @@ class VectorRuntime:
             return actions.astype(np.int64)
         ticks[idx] += np.uint64(1)
         return actions[idx].astype(np.int64)
+
+    def takes_extra(self, obs: np.ndarray) -> bool:
+        """Whether :meth:`step` reads ``extra`` columns where they are: every
+        column read goes through :meth:`_column` (many agents, column-major
+        observations, every node a bit table, no hand-written functions)."""
+        if self.n <= _SMALL or obs.ndim != 2 or not obs.flags.f_contiguous:
+            return False
+        key = tuple(id(nd.bits) for nd in self.nodes)
+        got = self._plans.get("extra")
+        if got is None or got[0] != key:
+            ok = all(nd.bits is not None and not nd.functions for nd in self.nodes)
+            got = self._plans["extra"] = (key, ok)
+        return got[1]
 
     # -- a handful of agents: the same tables, one agent at a time -----------------
 
@@ -613,6 +652,12 @@ class VectorRuntime:
         plan = self._plans.get("scalar")
         if plan is not None and plan[0] == key:
             return plan[1]
+        if all(nd.bits is not None and not nd.bits.tests and nd.bits.impure is None
+               for nd in self.nodes):
+            # nothing to test or draw (a coordinator's constant commands): a few
+            # numpy calls a node cost less than any per-agent loop
+            self._plans["scalar"] = (key, None)
+            return None
         nodes = []
         # the columns read as angles, wrapped once a tick for all agents (numpy's
         # wrap gives wrap_angle's bits); a test reads its wrapped copy, appended
@@ -806,14 +851,28 @@ class VectorRuntime:
                             for t in bits.tests], dtype=np.intp)
             done = [j for j, t in enumerate(bits.tests) if t.read.source < 0]
             n_t = len(bits.tests)
+            # no angle among them: the tests' columns in one gather from ``obs``
+            # (compared as they are: a float32 or integer value against a
+            # float64 threshold compares as its float64 value, the reference's)
+            direct = None if any(tor for _, tor in uniq) else np.array(
+                [max(t.read.source, 0) for t in bits.tests], dtype=np.intp)
             plan = (bits, uniq, src, done,
                     np.array([t.hi for t in bits.tests]),
                     np.array([t.lo for t in bits.tests]),
-                    (1 << np.arange(n_t - 1, -1, -1)).astype(np.intp), n_t)
+                    (1 << np.arange(n_t - 1, -1, -1)).astype(np.intp), n_t, direct)
             self._plans[node.id] = plan
-        _, uniq, src, done, hi, lo, w, n_t = plan
+        _, uniq, src, done, hi, lo, w, n_t, direct = plan
         key = ("small", *uniq)
         x = cols.get(key)
+        if x is None and direct is not None and obs.dtype.kind in "fiub":
+            x = obs.take(direct, axis=1)
+            if done:
+                x[:, done] = child_done[:, None]
+            b = x < hi
+            b &= x >= lo
+            code = b @ w
+            code += st.astype(np.intp) << n_t
+            return code
         if x is None:
             x = np.empty((self.n, max(1, len(uniq))), dtype=np.float64)
             for j, (c, tor) in enumerate(uniq):
@@ -888,7 +947,10 @@ class VectorRuntime:
         key = (r.source, r.toroidal)
         col = cols.get(key)
         if col is None:
-            if not obs.flags.f_contiguous and self.n > _SMALL:
+            apart = cols.get("extra")
+            if apart is not None and r.source >= apart[0]:
+                col = apart[1][:, r.source - apart[0]]
+            elif not obs.flags.f_contiguous and self.n > _SMALL:
                 col = self._rows_first(cols, obs, r.source)
             else:
                 col = obs[:, r.source]

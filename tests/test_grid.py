@@ -107,6 +107,54 @@ def test_grid_agrees_with_brute_force(seed, n, size, layout, radius, wider):
     np.testing.assert_array_equal(pd2, d2[i, jj])
 
 
+@SETTINGS
+@given(
+    seed=st.integers(0, 10**6),
+    n=st.integers(1, 300),
+    size=st.sampled_from([10.0, 100.0]),
+    layout=st.sampled_from(["uniform", "cluster", "edges", "lattice"]),
+    radius=st.sampled_from([0.01, 0.1, 0.3]),
+    sight=st.sampled_from([1.0, 2.0, np.inf]),
+)
+def test_agent_columns_match_senses_and_the_numpy_columns(
+    seed, n, size, layout, radius, sight
+):
+    """The fused pass of the world's agent columns: ``senses``' four arrays, and
+    the columns as the world's numpy ``_target`` computes them, bit for bit."""
+    from hfa_marl.envs.world import PI32, _target
+
+    x, y = points(seed, n, size, layout)
+    h = np.random.default_rng(seed).uniform(-np.pi, np.pi, n).astype(np.float32)
+    c, s = np.cos(h), np.sin(h)
+    r = radius * size
+    limit = sight * r
+    far = 7.5
+    grid = G.Grid(x, y, size, r, with_rank=True)
+    out = np.full((5, n), np.nan, np.float32)
+    j, count, cx, cy, ly_n, ly_c = G.agent_columns(grid, r, limit, c, s, far, out)
+    for ang, ly in ((out[1], ly_n), (out[4], ly_c)):
+        np.arctan2(ly, ang, out=ang)
+        np.putmask(ang, ang >= PI32, -PI32)
+    want = G.senses(G.Grid(x, y, size, r), r, limit)
+    for got, w in zip((count, cx, cy, j), want, strict=True):
+        np.testing.assert_array_equal(got, w)
+    # the columns as ForagingWorld._agent_columns computed them in numpy
+    cols = np.empty((5, n), np.float32)
+    found = j >= 0
+    jj = np.where(found, j, np.arange(n))
+    _target(x.take(jj), y.take(jj), x, y, c, s, cols[0], cols[1])
+    cols[0][~found] = far
+    cols[1][~found] = 0.0
+    cols[2] = count
+    some = count > 0
+    tx = np.where(some, cx, x).astype(np.float32)
+    ty = np.where(some, cy, y).astype(np.float32)
+    _target(tx, ty, x, y, c, s, cols[3], cols[4])
+    cols[3][~some] = far
+    cols[4][~some] = 0.0
+    np.testing.assert_array_equal(out.view(np.int32), cols.view(np.int32))
+
+
 def test_close_pairs_among_a_subset_lead_with_the_subset():
     rng = np.random.default_rng(0)
     x, y = (rng.uniform(0, 50, 400).astype(np.float32) for _ in range(2))

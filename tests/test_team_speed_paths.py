@@ -367,3 +367,211 @@ def test_the_kernels_keep_every_possible_nearest():
         first = c[np.argmin(d)]
         assert first in cand[:got].tolist()
         assert len({(x, y) for x, y in zip(dx[:got], dy[:got], strict=True)}) == got
+
+
+# ------------------------------------------------- the hierarchy's faster paths
+
+
+class _IndexedSensed(_Sensed):
+    """A Spatial stand-in that also gives the indexed form: agent ``j`` senses
+    ``table[which[j]]`` (``which`` arbitrary where it senses none)."""
+
+    def __init__(self, me, table, which, ok):
+        pos = np.where(ok[:, None], table[np.where(ok, which, 0)], 0).astype(
+            table.dtype)
+        super().__init__(me, pos, ok)
+        self._table, self._which = table, which
+
+    def target_positions(self, sensed: str, *, indexed: bool = False):
+        if indexed:
+            return self._table, self._which, self._ok
+        return self._pos, self._ok
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_indexed_team_target_agrees_with_numpy_and_lexsort(lib, dtype):
+    """The kernels reading the world's own index (``target_positions(indexed=
+    True)``) against the numpy path and the lexsort version: few rows sensed by
+    many agents (equal offsets), ties, agents that sense none."""
+    n = 48
+    world = _world(n)
+    rng = np.random.default_rng(23)
+    layouts = [*_layouts(n, rng), [range(n)], [[i] for i in range(n)]]
+    for teams in layouts:
+        team = Team(world, ["harvest"], teams=teams, library=lib)
+        for trial in range(20):
+            k = int(rng.integers(1, 6))
+            table = rng.uniform(0, 100, (k, 2))
+            if trial % 4 == 0:  # two rows at one place: equal offsets, two rows
+                table[-1] = table[0]
+            which = rng.integers(0, k, n)
+            which[rng.random(n) < 0.2] = 10**6  # junk where nothing is sensed
+            ok = rng.random(n) < rng.choice([0.0, 0.2, 0.7, 1.0])
+            which[~ok & (which == 10**6)] = 10**6
+            which[ok] %= k
+            me = np.ascontiguousarray(rng.uniform(0, 100, (n, 2)).astype(dtype).T).T
+            fake = _IndexedSensed(me, table.astype(dtype), which, ok)
+            _compiled_agrees(team, fake)
+
+
+def test_indexed_target_positions_match_the_plain_form():
+    """``target_positions(t, indexed=True)``: the same positions and flags as the
+    plain form, for every target, with limited and unlimited sight and with no
+    food left."""
+    for sight in (20.0, float("inf")):
+        world = _world(30, sight=sight)
+        world.reset(3)
+        rng = np.random.default_rng(4)
+        world.place(np.arange(30), position=rng.uniform(0, 100, (30, 2)))
+        world.observe()
+        for empty in (False, True):
+            if empty:
+                world._amounts[:] = 0
+                world._stale = True
+            targets = ["station", "nearest-food", "nearest-agent", "crowd",
+                       *world.waypoint_names]
+            for target in targets:
+                pos, ok = world.target_positions(target)
+                table, which, ok2 = world.target_positions(target, indexed=True)
+                assert np.array_equal(ok, ok2), (sight, empty, target)
+                got = np.zeros_like(pos)
+                got[ok] = np.asarray(table)[np.asarray(which)[ok]]
+                assert np.array_equal(got, pos), (sight, empty, target)
+
+
+def test_relative_compiled_and_in_place_are_the_numpy_bits():
+    """``relative`` for many agents (one compiled pass, numpy's arctangent) and
+    with ``out=``: bit for bit ``_target``'s numpy formulas."""
+    from hfa_marl.envs.world import PI32, _target
+
+    n = 3000
+    world = _world(n)
+    world.reset(1)
+    rng = np.random.default_rng(8)
+    for trial in range(6):
+        world.step(rng.integers(0, 3, n))
+        pts = rng.uniform(-50, 150, (n, 2)).astype(np.float32)
+        if trial % 2:  # targets on the agents, on the axes, behind them
+            pts[: n // 3] = world.positions[: n // 3]
+            pts[n // 3: n // 2, 1] = world.positions[n // 3: n // 2, 1]
+        valid = rng.random(n) < 0.9
+        x, y = world._pos
+        c, s = np.cos(world._h), np.sin(world._h)
+        d_ref = np.empty(n, np.float32)
+        a_ref = np.empty(n, np.float32)
+        _target(pts[:, 0], pts[:, 1], x, y, c, s, d_ref, a_ref)
+        d_ref[~valid] = world.no_food_distance
+        a_ref[~valid] = 0.0
+        d, a = world.relative(pts, valid)
+        assert np.array_equal(d, d_ref) and np.array_equal(a, a_ref)
+        assert (a < PI32).all()
+        out = (np.empty(n, np.float32), np.empty(n, np.float32))
+        d2, a2 = world.relative(pts, valid, out=out)
+        assert d2 is out[0] and a2 is out[1]
+        assert np.array_equal(d2, d_ref) and np.array_equal(a2, a_ref)
+    with pytest.raises(ValueError):
+        world.relative(pts, valid, out=(np.empty(n), np.empty(n)))
+
+
+def test_aggregates_agree_with_the_reference(lib):
+    """The per-column aggregates against the one-table reference, every
+    statistic, values with NaN, infinities, signed zeros and wide ranges."""
+    world = _world(40)
+    rng = np.random.default_rng(12)
+    team = Team(world, ["harvest"], library=lib,
+                teams=[range(0, 7), range(7, 30), range(30, 40)])
+    for _ in range(30):
+        rows = (rng.standard_normal((40, len(world.columns)))
+                * 10.0 ** rng.integers(-6, 7, (40, len(world.columns))))
+        rows[rng.random(rows.shape) < 0.05] = rng.choice([np.nan, np.inf, -0.0])
+        rows = rows.astype(rng.choice([np.float32, np.float64]))
+        if rng.random() < 0.5:
+            rows = np.asfortranarray(rows)
+        fast = team._aggregates(rows)
+        ref = team._aggregates_reference(rows)
+        assert fast.dtype == ref.dtype and np.array_equal(fast, ref, equal_nan=True)
+        assert np.array_equal(np.signbit(fast), np.signbit(ref))
+
+
+def _colony(lib, n=400, squad=20, per=5):
+    from hfa_marl.envs.coach import colony_runner
+
+    world = ForagingWorld(n_agents=n, sight_range=20.0, arena_size=150.0,
+                          n_food_patches=6, food_per_patch=300, max_cycles=10**6)
+    return world, colony_runner(lib, world, squad, per,
+                                aggregate=["food-stored-in-me"], stats=("mean", "max"))
+
+
+def test_hierarchy_fast_paths_act_as_the_full_member_view(lib, monkeypatch):
+    """A coordinator over squads with every fast path (members stepping on the
+    world's observation with the team-target columns apart, columns copied only
+    when read, the done fraction as integer counts) against the same run with
+    the whole member view built each tick (``_member_view``, the reference) and
+    no ``extra`` columns: the same actions and rows, tick for tick."""
+    from hfa_marl import controllers
+    from hfa_marl.vectorized import VectorRuntime
+
+    def run(reference: bool):
+        world, runner = _colony(lib)
+        squads = runner.team.world
+        if reference:
+            monkeypatch.setattr(VectorRuntime, "takes_extra", lambda self, obs: False)
+            monkeypatch.setattr(controllers, "_takes", lambda method, kw: False)
+        obs = world.reset(5)
+        runner.reset(5)
+        acts, rows, fracs = [], [], []
+        for _ in range(120):
+            top = runner.team.sense(obs)
+            if reference:
+                view = squads._member_view(obs)
+                assert np.array_equal(squads._rows, view)
+            rows.append(squads._rows.copy())
+            done = squads.member_done().astype(np.float64)
+            ref = np.add.reduceat(done, squads._starts) / squads.sizes
+            fracs.append((top.copy(), ref))
+            acts.append(runner.act_array(obs))
+            obs, *_ = world.step(acts[-1])
+        monkeypatch.undo()
+        return acts, rows, fracs, world.food_ledger()
+
+    fast, ref = run(False), run(True)
+    assert fast[3] == ref[3]
+    for a, b in zip(fast[0], ref[0], strict=True):
+        assert np.array_equal(a, b)
+    for a, b in zip(fast[1], ref[1], strict=True):
+        assert np.array_equal(a, b)
+    deposited = fast[3]["deposited"]
+    assert deposited > 0 or any(len(set(a.tolist())) > 1 for a in fast[0])
+
+
+def test_step_with_extra_columns_is_the_joined_table(lib):
+    """``VectorRuntime.step(obs, extra=...)`` (columns read where they are) and
+    the joined table give the same actions, on every path (few and many agents,
+    rows- and column-major)."""
+    from hfa_marl.vectorized import VectorRuntime
+
+    world = _world(8)
+    team = Team(world, ["harvest-at__A__team-food"], library=lib)
+    hfa = team.commands[0].behavior
+    rng = np.random.default_rng(3)
+    for n in (10, 300, 2000):
+        cols = len(team.view_columns)
+        a = VectorRuntime(hfa, (team.view_columns, team.member_actions),
+                          bind={"A": "team-food"})
+        b = VectorRuntime(hfa, (team.view_columns, team.member_actions),
+                          bind={"A": "team-food"})
+        keys = np.arange(n, dtype=np.uint64) * 7 + 1
+        a.reset(keys)
+        b.reset(keys)
+        for tick in range(30):
+            full = rng.uniform(0, 10, (n, cols)).astype(np.float32)
+            full[:, rng.integers(0, cols)] = 0.0
+            if tick % 2:
+                full = np.asfortranarray(full)
+            split = len(team.member_columns)
+            idx = None if tick % 3 else np.sort(rng.choice(n, n // 2, replace=False))
+            got = a.step(full[:, :split], idx, extra=full[:, split:])
+            want = b.step(full, idx)
+            assert np.array_equal(got, want), (n, tick)
+        with pytest.raises(ValueError):
+            a.step(full[:, :split], extra=full[:, split + 1:])
