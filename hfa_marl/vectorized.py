@@ -14,7 +14,8 @@ children first, then the behaviors). Every node works on all rows at once, with 
 mask of the agents actually at it: a handful of whole-array operations per node and
 test (float32 columns are compared with float32 roundings of the thresholds that give
 exactly the float64 answers), one table lookup per node, no per-state grouping, no
-gathers by index and no masked writes (blends instead). The semantics are exactly
+gathers by index (except for a node few of many agents are at: its rows are gathered,
+see ``_GATHER_SHARE``) and no masked writes (blends instead). The semantics are exactly
 those of :mod:`hfa_marl.runtime`, and so are the random draws (:mod:`hfa_marl.rng`:
 counter-based, so computing a row that is not at a node changes nothing), so both give
 the same actions tick for tick.
@@ -28,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hfa_marl.angles import wrap_angles
+from hfa_marl.angles import TWO_PI, wrap_angles
 from hfa_marl.compiled import CompiledTree
 from hfa_marl.errors import GroundingError, ValidationError
 from hfa_marl.grounding import (
@@ -212,6 +213,9 @@ _BUCKET_MIN_EDGES = 5
 #: Rows-first observations are turned column-wise in blocks of this many rows
 #: (measured 2x faster than one ``take`` and a transposing copy).
 _ROWS_BLOCK = 8192
+#: A node whose agents are at most this share of many (over ``_BUCKETS``) tests
+#: only those rows, gathered (a go-to under deposit holds about a fifth).
+_GATHER_SHARE = 0.3
 #: Largest table of a bit-coded node (state bits + test bits); past it, the walk.
 _MAX_CODE_BITS = 16
 
@@ -500,6 +504,30 @@ def _step(t: Transition, hfa: HFA, cols: np.ndarray) -> Step:
     raise ValidationError(f"{hfa.name}: unknown transition {t!r}")
 
 
+#: :func:`wrap_column` takes its short cut for columns within [-this, this].
+_NEAR_WRAP = 4.0
+
+
+def wrap_column(col: np.ndarray) -> np.ndarray:
+    """``wrap_angles(col.astype(np.float64))``, the same bits, cheaper for a column
+    within [-4, 4] (the world's angles are in [-pi, pi)): there ``x / 2pi`` floors
+    to -1 or 0 exactly (an underflow to -0.0 included: the reference then adds
+    2pi too), so the wrap is ``x + 2pi`` for a negative ``x`` and ``x`` otherwise
+    (+0.0 for -0.0, as the reference), a result rounded to 2pi set to 0, and no
+    result below 0. One min/max checks the range (NaN and inf fail it, and so
+    does a column that is not numbers: the reference wrap then). About 4x cheaper
+    than the reference at 100,000 rows."""
+    if (col.dtype.kind not in "fiu" or not len(col)
+            or not (col.min() >= -_NEAR_WRAP and col.max() <= _NEAR_WRAP)):
+        return wrap_angles(col.astype(np.float64))
+    out = np.multiply(col < 0, TWO_PI)  # 2pi where negative, 0.0 elsewhere: float64
+    out += col
+    top = out >= TWO_PI
+    if top.any():
+        out[top] = 0.0
+    return out
+
+
 def _blend(dst: np.ndarray, src: np.ndarray, where: np.ndarray) -> None:
     """``dst[where] = src[where]``, in place, as arithmetic (masked writes and
     ``copyto(where=)`` measured several times slower)."""
@@ -607,7 +635,8 @@ class VectorRuntime:
         # Every node works on all rows at once; ``active`` (None: every row) says
         # which rows are at the node: no gathers by index, no per-state groups.
         if idx is None:
-            active = None if ticks.all() else ticks > 0
+            # min, not all(): all() casts every uint64 to bool, min only compares
+            active = None if not n or ticks.min() > 0 else ticks > 0
             performing = None
             if forced is not None:
                 forced = forced.astype(self.root.state_dtype)
@@ -807,7 +836,14 @@ class VectorRuntime:
                 child_done = np.zeros(self.n, dtype=bool)
                 for _, m, child in here:
                     child_done |= m & self.done[child.id]
-            nxt = self._next(node, st, active, cols, obs, child_done)
+            rows = self._few_rows(node, active)
+            if rows is None:
+                nxt = self._next(node, st, active, cols, obs, child_done)
+            else:  # a few agents at a node with tests: decide those rows only
+                nxt = st.copy()
+                nxt[rows] = self._next_rows(node, st.take(rows), rows, cols, obs,
+                                            None if child_done is None
+                                            else child_done.take(rows))
             for k in node.functions:
                 m = st == k
                 if active is not None:
@@ -955,30 +991,68 @@ class VectorRuntime:
             else:
                 col = obs[:, r.source]
             if r.toroidal:
-                col = wrap_angles(col.astype(np.float64))
+                col = wrap_column(col)
             elif col.dtype != np.float32 and col.dtype != np.float64:
                 col = col.astype(np.float64)
             cols[key] = col
         return col
 
-    def _next(self, node: CompiledNode, st: np.ndarray, active: np.ndarray | None,
-              cols: dict, obs: np.ndarray, child_done: np.ndarray | None
-              ) -> np.ndarray:
-        """Next state of every row from its current state ``st`` (only the active
-        rows' answers are used)."""
+    def _few_rows(self, node: CompiledNode, active: np.ndarray | None
+                  ) -> np.ndarray | None:
+        """The rows at ``node`` when they are few enough (at most
+        ``_GATHER_SHARE`` of many agents) that gathering them and testing those
+        alone costs less than testing every row; else None. Only for a node with
+        a bit table, tests and no hand-written transition."""
+        if active is None or self.n <= max(_SMALL, _BUCKETS) or node.functions:
+            return None
         bits = node.bits
+        if bits is None or not bits.tests:
+            return None
+        if np.count_nonzero(active) > _GATHER_SHARE * self.n:  # cheaper than
+            return None  # the indices
+        return np.flatnonzero(active)
+
+    def _next_rows(self, node: CompiledNode, st: np.ndarray, rows: np.ndarray,
+                   cols: dict, obs: np.ndarray, child_done: np.ndarray | None
+                   ) -> np.ndarray:
+        """:meth:`_next` for the agents ``rows`` only (``st``, ``child_done``:
+        theirs): each column a test reads is gathered (wrapped after the gather:
+        the wrap is elementwise, the same bits), then the same table and draws
+        (each row's own key and tick). :meth:`_next` over all rows is the
+        reference it is tested against."""
+        sub: dict = {}
+        for t in node.bits.tests:
+            r = t.read
+            key = (r.source, r.toroidal)
+            if r.source >= 0 and key not in sub:
+                raw = self._column(cols, obs, Read(r.slot, r.source, False)) \
+                    if r.toroidal else self._column(cols, obs, r)
+                col = raw.take(rows)
+                sub[key] = wrap_column(col) if r.toroidal else col
+        return self._next(node, st, None, sub, obs, child_done, rows)
+
+    def _next(self, node: CompiledNode, st: np.ndarray, active: np.ndarray | None,
+              cols: dict, obs: np.ndarray, child_done: np.ndarray | None,
+              rows: np.ndarray | None = None) -> np.ndarray:
+        """Next state of every row from its current state ``st`` (only the active
+        rows' answers are used). ``rows``: ``st`` is those agents' only, and
+        ``cols`` holds every column the tests read, for those rows (see
+        :meth:`_next_rows`)."""
+        bits = node.bits
+        n = self.n if rows is None else len(rows)
         if bits is None:  # too many distinct tests for one table: walk the forest
             return self._walk(node, node.forest, st.astype(np.intp), None, obs,
                               child_done)
-        if bits.tests and self.n <= _SMALL:
+        # (gathered ``rows`` go test by test: the two paths below read ``obs``)
+        if bits.tests and rows is None and self.n <= _SMALL:
             code = self._small_code(node, bits, st, cols, obs, child_done)
-        elif bits.tests and self.n <= _BUCKETS and (
+        elif bits.tests and rows is None and self.n <= _BUCKETS and (
                 code := self._bucket_code(node, bits, st, cols, obs, child_done)
         ) is not None:
             pass
         elif bits.tests:
             code = st.astype(bits.code_dtype)
-            b = np.empty(self.n, dtype=bool)
+            b = np.empty(n, dtype=bool)
             bv = b.view(np.uint8) if bits.code_dtype is np.uint8 else b
             tmp = None
             for t in bits.tests:
@@ -1001,7 +1075,7 @@ class VectorRuntime:
                 np.less(x, t.hi32 if f32 else t.hi, out=b)
                 if t.lo > -np.inf:
                     if tmp is None:
-                        tmp = np.empty(self.n, dtype=bool)
+                        tmp = np.empty(n, dtype=bool)
                     np.greater_equal(x, t.lo32 if f32 else t.lo, out=tmp)
                     b &= tmp
                 code |= bv
@@ -1009,17 +1083,20 @@ class VectorRuntime:
             code = st
         if code.dtype != np.intp:
             code = code.astype(np.intp)  # take converts any other index, slowly
-        nxt = bits.next_state.take(code)
+        # codes are in range by construction: mode='clip' skips take's bounds
+        # checks (same values, measured ~20% cheaper at 100,000 rows)
+        nxt = bits.next_state.take(code, mode="clip")
         if self.stochastic and bits.impure is not None:
-            imp = bits.impure.take(code)
+            imp = bits.impure.take(code, mode="clip")
             if active is not None:
                 imp &= active
             mixed = np.flatnonzero(imp)
             if len(mixed):
                 f = node.forest
-                counter = self.ticks.take(mixed) * np.uint64(DRAWS_PER_TICK)
+                who = mixed if rows is None else rows.take(mixed)
+                counter = self.ticks.take(who) * np.uint64(DRAWS_PER_TICK)
                 counter += np.uint64(node.depth)
-                u = uniforms(self.keys.take(mixed), counter)
+                u = uniforms(self.keys.take(who), counter)
                 lm = bits.leaf.take(code.take(mixed))
                 k = (f.cdf[lm] <= u[:, None]).sum(axis=1)
                 nxt[mixed] = f.cls_state[lm, k]
@@ -1090,7 +1167,7 @@ class VectorRuntime:
         """The behavior half: atomic actions, done flags; children perform theirs.
         ``actions`` is written as small ints (see :meth:`step`)."""
         st = self.state[node.id]
-        a = node.action_small.take(st.astype(np.intp))
+        a = node.action_small.take(st.astype(np.intp), mode="clip")  # see _next
         if active is None:
             actions[...] = a
         else:

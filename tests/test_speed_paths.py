@@ -180,17 +180,21 @@ def _edge_obs(rng, n, world, thresholds):
     return np.asfortranarray(obs, dtype=np.float32)
 
 
-@pytest.fixture(params=["scalar", "matrix", "bucket", "per-test"])
+@pytest.fixture(params=["scalar", "matrix", "bucket", "per-test", "gathered"])
 def small_path(request, monkeypatch):
     """Every way the compiled runtime runs a tick: agent by agent (a handful of
     agents), each node's tests all at once (a few hundred), one search per column
-    (a few thousand), one test at a time."""
+    (a few thousand), one test at a time on every row, one test at a time on the
+    rows at the node only (gathered: a node few agents are at, many agents)."""
     import hfa_marl.vectorized as v
 
-    monkeypatch.setattr(v, "_SCALAR", 10**9 if request.param == "scalar" else 0)
-    monkeypatch.setattr(v, "_SMALL", 10**9 if request.param == "matrix" else 0)
-    monkeypatch.setattr(v, "_BUCKETS", 10**9 if request.param == "bucket" else 0)
-    if request.param == "bucket":  # every node, however few its thresholds
+    monkeypatch.setattr(v, "_GATHER_SHARE", 1.0 if request.param == "gathered"
+                        else -1.0)
+    path = request.param
+    monkeypatch.setattr(v, "_SCALAR", 10**9 if path == "scalar" else 0)
+    monkeypatch.setattr(v, "_SMALL", 10**9 if path == "matrix" else 0)
+    monkeypatch.setattr(v, "_BUCKETS", 10**9 if path == "bucket" else 0)
+    if path == "bucket":  # every node, however few its thresholds
         monkeypatch.setattr(v, "_BUCKET_MIN_EDGES", 0)
     return request.param
 

@@ -244,3 +244,41 @@ def test_the_session_the_reference_and_the_vectorized_runtime_agree(world):
             assert a == ref.step(row[0]) == int(vec.step(row)[0]), (episode, t)
             assert s.path() == ref.path() == vec.paths(0)
     assert not s.examples  # running what was learned records nothing
+
+
+def _wrap_edge_values() -> list[float]:
+    """Angles where a wrap can round differently: zeros, the tiniest negatives
+    (whose ``x + 2pi`` rounds to 2pi), the ends of [-pi, pi) in float32 and
+    float64, the short cut's own bounds and just past them, non-finite values."""
+    f32 = np.float32
+    tiny = [float(np.nextafter(f32(0), f32(-1))), -1e-300, -5e-324, -1e-17, -4.4e-16,
+            -8.9e-16, -1e-15]
+    ends = [np.pi, -np.pi, float(f32(np.pi)), -float(f32(np.pi)),
+            float(np.nextafter(f32(np.pi), f32(0))), np.nextafter(np.pi, 0.0),
+            np.nextafter(-np.pi, 0.0), 2 * np.pi, -2 * np.pi]
+    bounds = [4.0, -4.0, np.nextafter(4.0, 5.0), np.nextafter(-4.0, -5.0), 7.0, -7.0]
+    return [0.0, -0.0, *tiny, *ends, *bounds, np.nan, np.inf, -np.inf]
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.int64])
+def test_wrap_column_gives_wrap_angles_bits(dtype):
+    """The cheap wrap of the many-agent path: the reference wrap's bits (checked
+    as integers: -0.0 and NaN included) on random angles in and out of its
+    range and on the edge values, for each dtype a column may have."""
+    from hfa_marl.angles import wrap_angles
+    from hfa_marl.vectorized import wrap_column
+
+    rng = np.random.default_rng(4)
+    cases = [rng.uniform(-np.pi, np.pi, 10_000), rng.uniform(-4, 4, 10_000),
+             rng.uniform(-20, 20, 1_000), np.zeros(0)]
+    with np.errstate(invalid="ignore"):
+        edge = np.array(_wrap_edge_values())
+        cases += [edge, edge[np.isfinite(edge)], edge[np.abs(edge) <= 4]]
+        for x in cases:
+            if dtype is np.int64:
+                x = np.trunc(x[np.isfinite(x)]).astype(np.int64)
+            col = np.asarray(x).astype(dtype)
+            want = wrap_angles(col.astype(np.float64))
+            got = wrap_column(col)
+            assert got.dtype == np.float64
+            np.testing.assert_array_equal(got.view(np.uint64), want.view(np.uint64))
