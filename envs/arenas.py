@@ -131,6 +131,41 @@ class ArenaWorld(ForagingWorld):
         self._regrow_acc = 0.0
         return self._observe()
 
+    # ------------------------------------------------------ spatial protocol
+    def target_positions(
+        self, target: str, *, indexed: bool = False
+    ) -> tuple[np.ndarray, ...]:
+        """As :meth:`ForagingWorld.target_positions`, each agent's target in its
+        own arena (the base class's tables hold one layout): the station, the
+        waypoints, and the nearest patch (sensed while its arena has food)."""
+        self._require_reset()
+        if self._stale:
+            self._observe()
+        n = self.n_agents
+        if target == "station":
+            pos = np.stack([self._asx, self._asy], axis=1)
+            ok = np.ones(n, dtype=bool)
+        elif target in self.waypoint_names:
+            pos = np.ascontiguousarray(
+                self._awp[self.waypoint_names.index(target)].T
+            )
+            ok = np.ones(n, dtype=bool)
+        elif target == "nearest-food":
+            ok = (self._amounts > 0).any(axis=1)[self.arena_of]
+            if math.isfinite(self.arena_config.sight_range):
+                ok &= self._seen
+            pos = np.zeros((n, 2), dtype=np.float32)
+            if self._amounts.shape[1]:
+                flat = self._flat_base + self._near
+                kx, ky = self._kpxy
+                pos[:, 0] = np.where(ok, kx.take(flat), 0.0)
+                pos[:, 1] = np.where(ok, ky.take(flat), 0.0)
+        else:
+            return super().target_positions(target, indexed=indexed)
+        if indexed:
+            return pos, np.arange(n), ok
+        return pos, ok
+
     # ---------------------------------------------------------------- ledgers
     def food_ledger(self, arena: int | None = None) -> dict[str, int]:
         """Food units of all arenas together, or of ``arena``."""

@@ -789,11 +789,15 @@ class ForagingWorld:
             self._observe()
         n = self.n_agents
         if indexed:
-            if target == "nearest-food" and len(self._amounts):
+            if target == "nearest-food" and self._patch_xy.shape[1]:
                 # with limited sight the pass's _seen is ok (all False if no food)
                 ok = self._seen if math.isfinite(self._config.sight_range) else (
                     np.full(n, (self._amounts > 0).any()))
-                return self._patch_xy.T, self._near, ok
+                return (
+                    _readonly(self._patch_xy.T),
+                    _readonly(self._near),
+                    _readonly(ok),
+                )
             pos, ok = self.target_positions(target)
             return pos, np.arange(n), ok
         pos = np.zeros((n, 2), dtype=np.float32)
@@ -813,12 +817,13 @@ class ForagingWorld:
                     else np.ones(n, dtype=bool)
                 )
             )
-            if len(self._amounts):
+            n_p = self._patch_xy.shape[1]
+            if n_p:
                 # one gather from the patches plus a zero row (for agents that sense
                 # none): a masked write over (n, 2) costs ten times as much
-                table = np.zeros((len(self._amounts) + 1, 2), dtype=np.float32)
+                table = np.zeros((n_p + 1, 2), dtype=np.float32)
                 table[:-1] = self._patch_xy.T
-                pos = table.take(np.where(ok, self._near, len(self._amounts)), axis=0)
+                pos = table.take(np.where(ok, self._near, n_p), axis=0)
             return pos, ok
         if target in ("nearest-agent", "crowd"):
             cache = getattr(self, "_agent_cache", None)

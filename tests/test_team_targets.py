@@ -163,3 +163,36 @@ def test_a_controller_runs_on_team_targets_end_to_end(lib):
     for _ in range(50):
         obs, *_ = world.step(runner.act_array(obs))
     assert runner.team.command_names() == ["go-to__A__team-food"] * 2
+
+
+def test_arena_worlds_give_each_agent_its_own_arenas_targets():
+    """An ArenaWorld's targets are, row for row, those of one world per arena (the
+    base class's tables hold one layout only); the indexed form's arrays are
+    read-only views of the world's state."""
+    from hfa_marl.envs import ForagingWorld
+    from hfa_marl.envs.arenas import ArenaWorld
+    from hfa_marl.envs.config import ForagingConfig
+
+    for sight in (float("inf"), 15.0):
+        cfg = ForagingConfig(n_agents=6, n_waypoints=2, sight_range=sight)
+        seeds = [3, 8, 21]
+        arenas = ArenaWorld(cfg, n_arenas=3)
+        arenas.reset(seeds=seeds)
+        act = np.random.default_rng(0).integers(0, 6, size=(30, 18))
+        singles = [ForagingWorld(cfg) for _ in seeds]
+        for w, s in zip(singles, seeds, strict=True):
+            w.reset(s)
+        for t in range(30):
+            arenas.step(act[t])
+            for k, w in enumerate(singles):
+                w.step(act[t, 6 * k : 6 * k + 6])
+        for target in ("station", "nearest-food", *arenas.waypoint_names):
+            pos, ok = arenas.target_positions(target)
+            for k, w in enumerate(singles):
+                want_pos, want_ok = w.target_positions(target)
+                np.testing.assert_array_equal(ok[6 * k : 6 * k + 6], want_ok)
+                np.testing.assert_array_equal(pos[6 * k : 6 * k + 6], want_pos)
+    world = ForagingWorld(n_agents=5)
+    world.reset(0)
+    for a in world.target_positions("nearest-food", indexed=True):
+        assert not a.flags.writeable
