@@ -56,8 +56,15 @@ sensors: ``sensor_range`` stays the cap of the wall and obstacle rays, a separat
 sense.
 
 Neighbours. Collisions, ``nearest-agent`` and the crowd columns share one uniform
-neighbour grid (``hfa_marl.envs.grid``: agents sorted by cell, one contiguous run of
-candidates per row of cells a disk crosses, candidate pairs in bounded chunks).
+neighbour grid (``hfa_marl.envs.grid``: agents sorted by cell into cells at least as
+wide as the radius, each pair met once in a compiled loop; numba is imported the
+first time a world with bodies or crowd senses steps).
+
+Observations. Each agent's observation is a float32 row of the step's one fresh
+observation array (a view, not a copy: the world never writes into it again, so a
+kept row stays as it was). Rows are strided (the array is column-major), so code that
+needs contiguous memory (``np.frombuffer``, ``.view`` to another dtype, ctypes)
+should take ``np.ascontiguousarray(obs[agent])``.
 
 Actions (the atomic behaviors, in this order)
 ---------------------------------------------
