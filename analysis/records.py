@@ -215,17 +215,24 @@ def summarize(
 ) -> list[dict[str, Any]]:
     """Mean, sample standard deviation, min, max and count of ``value`` per group of
     ``by`` (groups in order of first appearance). By default the groups are behavior
-    and agent count, and env variant too when the records hold several (so that
-    different worlds are never pooled)."""
+    and agent count, and env variant and team size too when the records hold
+    several (so that different worlds, or a controller in teams of 5 and of 10, are
+    never pooled; a record without ``team_size``, from before teams, counts as 1)."""
     records = list(records)
+    defaults: dict[str, Any] = {}
     if by is None:
-        variants = {r.get("variant") for r in records}
-        by = ("behavior", "n_agents", "variant") if len(variants) > 1 else (
-            "behavior", "n_agents")
+        by = ["behavior", "n_agents"]
+        if len({r.get("variant") for r in records}) > 1:
+            by.append("variant")
+        if len({r.get("team_size", 1) for r in records}) > 1:
+            by.append("team_size")
+            defaults["team_size"] = 1
+        by = tuple(by)
     groups: dict[tuple, list[float]] = {}
     for r in records:
         if value not in r:
             raise RecordsError(f"records have no {value!r} field; fields: {list(r)}")
+        r = {**defaults, **r} if defaults else r
         missing = [k for k in by if k not in r]
         if missing:
             raise RecordsError(f"records have no {missing} field(s); fields: {list(r)}")

@@ -240,3 +240,25 @@ def test_csv_columns_keep_their_type(tmp_path):
     assert [r["ok"] for r in back] == [True, False]
     with pytest.raises(RecordsError, match="cannot be written as JSON"):
         save_records([{"yield": float("nan")}], tmp_path / "n.json")
+
+
+def test_summarize_keeps_team_sizes_apart():
+    """A controller in teams of 5 and of 10 (and a plain behavior, team size 1, or a
+    record from before teams) are different groups by default; one size, one group."""
+    from hfa_marl.analysis.records import summarize
+
+    recs = [
+        {"behavior": "forage-recruit", "n_agents": 50, "team_size": 5, "yield": 10.0},
+        {"behavior": "forage-recruit", "n_agents": 50, "team_size": 10, "yield": 20.0},
+        {"behavior": "forage-recruit", "n_agents": 50, "team_size": 10, "yield": 30.0},
+        {"behavior": "forage", "n_agents": 50, "yield": 7.0},
+    ]
+    rows = summarize(recs)
+    got = {(r["behavior"], r["team_size"]): (r["mean"], r["count"]) for r in rows}
+    assert got == {
+        ("forage-recruit", 5): (10.0, 1),
+        ("forage-recruit", 10): (25.0, 2),
+        ("forage", 1): (7.0, 1),
+    }
+    one = summarize(recs[1:3])
+    assert len(one) == 1 and "team_size" not in one[0] and one[0]["mean"] == 25.0
