@@ -362,9 +362,15 @@ def ring_nearest(
             for row in range(max(y_lo, 0), min(y_hi, nc - 1) + 1):
                 base = row * nc
                 if row == y_lo or row == y_hi:  # the ring's whole top or bottom
+                    runs = ((x_lo, x_hi), (1, 0))
+                else:  # only its two side cells
+                    runs = ((qx - ring, qx - ring), (qx + ring, qx + ring))
+                for c0, c1 in runs:
+                    if c0 < 0 or c1 >= nc or c0 > c1:
+                        continue
                     bd, bj = _scan(
-                        bounds[base + x_lo],
-                        bounds[base + x_hi + 1],
+                        bounds[base + c0],
+                        bounds[base + c1 + 1],
                         q,
                         xi,
                         yi,
@@ -375,37 +381,6 @@ def ring_nearest(
                         bd,
                         bj,
                     )
-                else:  # only its two side cells
-                    if qx - ring >= 0:
-                        c = base + qx - ring
-                        bd, bj = _scan(
-                            bounds[c],
-                            bounds[c + 1],
-                            q,
-                            xi,
-                            yi,
-                            xs,
-                            ys,
-                            order,
-                            l2,
-                            bd,
-                            bj,
-                        )
-                    if qx + ring < nc:
-                        c = base + qx + ring
-                        bd, bj = _scan(
-                            bounds[c],
-                            bounds[c + 1],
-                            q,
-                            xi,
-                            yi,
-                            xs,
-                            ys,
-                            order,
-                            l2,
-                            bd,
-                            bj,
-                        )
             # every point outside the rings seen so far is at least this far
             beyond = ring * cell * (1.0 - 1e-6)
             if bj >= 0 and math.sqrt(np.float64(bd)) < beyond:

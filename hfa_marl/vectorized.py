@@ -901,21 +901,15 @@ class VectorRuntime:
         key = ("small", *uniq)
         x = cols.get(key)
         if x is None and direct is not None and obs.dtype.kind in "fiub":
-            x = obs.take(direct, axis=1)
-            if done:
-                x[:, done] = child_done[:, None]
-            b = x < hi
-            b &= x >= lo
-            code = b @ w
-            code += st.astype(np.intp) << n_t
-            return code
-        if x is None:
-            x = np.empty((self.n, max(1, len(uniq))), dtype=np.float64)
-            for j, (c, tor) in enumerate(uniq):
-                x[:, j] = wrap_angles(obs[:, c].astype(np.float64)) if tor \
-                    else obs[:, c]
-            cols[key] = x
-        x = x.take(src, axis=1)
+            x = obs.take(direct, axis=1)  # no angles: the test columns themselves
+        else:
+            if x is None:
+                x = np.empty((self.n, max(1, len(uniq))), dtype=np.float64)
+                for j, (c, tor) in enumerate(uniq):
+                    x[:, j] = wrap_angles(obs[:, c].astype(np.float64)) if tor \
+                        else obs[:, c]
+                cols[key] = x
+            x = x.take(src, axis=1)
         if done:
             x[:, done] = child_done[:, None]
         b = x < hi
