@@ -387,9 +387,19 @@ def hierarchy_timing(quick: bool = False, n_agents: int = 10_000,
       not part of the ratio.
 
     The two buckets sum to the whole of ``act_array``, so nothing of the hierarchy
-    goes uncounted. One tick before the timed ones (then reset: the same ticks are
-    timed) imports numba and loads the compiled team-target kernels; its time is
-    printed apart, as a one-time cost."""
+    goes uncounted. The split is by who does the work, not by where it is
+    written: the members' bucket is only their own runtimes' steps (the
+    decisions the members would make anyway, the reading of their columns
+    included); what the teams add for them is the controllers': the team-target
+    columns the members read (the nearest patch per coordinator, its distance
+    and bearing from each member, the world's ``relative`` included, and copying
+    the sees column into their view), the done fractions and aggregates, and
+    the routing of their actions. The timers' own calls fall in the controllers'
+    bucket too (a few per tick: the ratio errs against the controllers). One
+    tick before the timed ones (then reset: the same ticks are timed) imports
+    numba and loads the compiled team-target kernels; its time is printed apart,
+    as a one-time cost. Printed with three decimals: the parts are tens of
+    microseconds, two decimals round them to 0.01 ms."""
     import os
 
     from hfa_marl.envs.coach import colony_runner
@@ -447,10 +457,10 @@ def hierarchy_timing(quick: bool = False, n_agents: int = 10_000,
           f"{squad} (forage-recruit), {colony.n_teams} coordinators over {per} "
           f"squads each (share=True); {ticks} ticks; deposited "
           f"{world.food_ledger()['deposited']}; load average {load}")
-    print(f"controllers {ctrl * ms:.2f} ms/tick (sensing both levels "
-          f"{clock['sense'] * ms:.2f}, coordinators {clock['top'] * ms:.2f}, squad "
-          f"controllers {clock['squad'] * ms:.2f}, command broadcast "
-          f"{broadcast * ms:.2f}); members' own decisions {members * ms:.2f} "
+    print(f"controllers {ctrl * ms:.3f} ms/tick (sensing both levels "
+          f"{clock['sense'] * ms:.3f}, coordinators {clock['top'] * ms:.3f}, squad "
+          f"controllers {clock['squad'] * ms:.3f}, command broadcast "
+          f"{broadcast * ms:.3f}); members' own decisions {members * ms:.3f} "
           f"ms/tick; world step {step * ms:.2f} ms/tick; total {total * ms:.2f} "
           f"ms/tick; untimed first tick (imports, kernels' load) {first * 1e3:.0f} ms")
     print(f"controllers / members = {ctrl / members:.2f}")

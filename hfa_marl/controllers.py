@@ -43,7 +43,10 @@ The nearest patch per team is found by compiled loops
 (:mod:`hfa_marl._team_kernels`, numba, imported the first time a team builds a
 target), bit for bit the numpy formulas they replaced; they read the world's own
 index of what each agent senses when it offers one (``target_positions(...,
-indexed=True)``), and ``relative`` writes the members' columns in place. The
+indexed=True)``), rewrite a team's copy of its target for its agents only when
+it changed, and ``relative`` writes the members' columns in place. What depends
+only on the layout (which view columns are written in place, the view's dtype,
+the members of each command in use) is worked out once, not every tick. The
 members' rows are not copied into one table a tick: a member runtime reads the
 world's columns where they are and the team-target columns beside them
 (``VectorRuntime.step(obs, extra=...)``); only when it cannot (few members, rows
@@ -174,11 +177,11 @@ def _kernels() -> ModuleType:
 def _takes(method: object, keyword: str) -> bool:
     """Whether a (world's) method accepts ``keyword``: the optional, faster forms of
     the Spatial protocol (``target_positions(indexed=)``, ``relative(out=)``)."""
-    import inspect
-
     key = (getattr(method, "__func__", method), keyword)
     got = _TAKES.get(key)
     if got is None:
+        import inspect
+
         try:
             got = keyword in inspect.signature(method).parameters  # type: ignore
         except (TypeError, ValueError):
@@ -414,6 +417,7 @@ class Team:
         share: bool = False,
     ):
         self.world = world
+        self._bottom = self.bottom
         self.member_columns, self.member_actions = schema_of(world)
         n_rows = _row_count(world)
         self._init_teams(teams, n_rows)
@@ -630,12 +634,22 @@ class Team:
         #: what each set of commands in use reads (see _reads_of)
         self._reads: dict[tuple[int, ...], tuple] = {}
         #: the view and its columns ``relative`` wrote this tick (no copy needed)
-        self._in_place: tuple[np.ndarray | None, set[int]] = (None, set())
+        self._in_place: tuple[np.ndarray | None, frozenset[int]] = (None, frozenset())
+        #: what a tick would otherwise re-derive from the layout of its arrays
+        #: (the view's columns written in place, its dtype): key -> plan, each
+        #: plan valid while its view is ``_view``
+        self._plans: dict[tuple, tuple] = {}
+        self._col_dtypes: tuple[np.dtype, ...] = ()
         #: the kernels' buffers per sensed target, kept across ticks (fresh ones
         #: cost page faults); what they return (a target's positions for every
         #: agent) depends on the sensed target only, so two team targets of one
         #: sensed target may share them
         self._scratch: dict[str, tuple[np.ndarray, ...]] = {}
+        #: whether a world's class offers ``target_positions(indexed=True)`` (the
+        #: bottom world's, or a stand-in's the tests pass)
+        self._indexed: dict[type, bool] = {}
+        #: the kernels may skip ``_ta`` and ``_korder`` (both the identity)
+        self._direct = self._tall and self._torder is None
 
     def _teams_of_agents(self) -> np.ndarray:
         if not isinstance(self.world, Team):
@@ -695,6 +709,8 @@ class Team:
         #: the command each team runs (index into ``commands``), -1 before the first
         self.current = np.full(self.n_teams, -1, dtype=np.int64)
         self._in_use = [-1]  # np.unique(current): changes only when one is issued
+        self._who: tuple[list[int], list] | None = None  # see _who_of
+        self._reads_now: tuple[list[int], tuple] | None = None  # _reads_of(used)
         #: how many times each team has been issued each command
         self.issued = np.zeros((self.n_teams, len(self.commands)), dtype=np.int64)
         self._last = np.full(self.n_teams, self.idle, dtype=np.int64)
@@ -740,18 +756,15 @@ class Team:
     def member_done(self) -> np.ndarray:
         """(members,) bool: whose current command behavior has raised done."""
         out = np.zeros(len(self.members), dtype=bool)
-        cur = self.current
         used = self._in_use
         if len(used) == 1:  # one command for all (the usual case): no masks
             rt = self._runtimes[used[0]] if used[0] >= 0 else None
             if rt is not None:
                 out[:] = rt.done[0]
             return out
-        mc = cur.take(self.team_of)
-        for k in used:
-            rt = self._runtimes[k] if k >= 0 else None
+        for k, who in self._who_of() or ():
+            rt = self._runtimes[k]
             if rt is not None:
-                who = mc == k
                 out[who] = rt.done[0][who]
         return out
 
@@ -769,22 +782,29 @@ class Team:
         observations (the world as the last action left it). Call once a tick,
         before :meth:`command`."""
         self._compute_targets(obs)  # before a lower team senses: it may share them
-        rows = self.member_rows(obs)
+        if self._all_rows and type(obs) is np.ndarray and not isinstance(
+                self.world, Team):
+            rows = obs  # member_rows: every row of the bottom world, in order
+        else:
+            rows = self.member_rows(obs)
         if rows.ndim != 2 or rows.shape[1] != len(self.member_columns):
             raise ValueError(
                 f"member observations must have {len(self.member_columns)} columns, "
                 f"got shape {rows.shape}"
             )
-        self._rows = rows
-        starts = self._starts
+        self._sensed, self._lazy = rows, None
         out = np.empty((self.n_teams, len(self.columns)))
         used = self._in_use
         rt = self._runtimes[used[0]] if len(used) == 1 and used[0] >= 0 else None
-        # counts of 0/1 are exact in any order: integer sums, then the division
-        # (the float64 sums of member_done()'s reference, bit for bit)
         done = rt.done[0] if rt is not None else self.member_done()
-        np.divide(np.add.reduceat(done, starts, dtype=np.intp), self.sizes,
-                  out=out[:, 0])
+        # counts of 0/1 are exact in any order: integer sums, then the division
+        # (the float64 sums of member_done()'s reference, bit for bit); compiled
+        # once numba is loaded (one pass instead of a cast, a reduceat, a divide)
+        if _compiled is not None and done.dtype == np.bool_:
+            _compiled.done_fraction(done, self._starts, self.sizes, out)
+        else:
+            np.divide(np.add.reduceat(done, self._starts, dtype=np.intp),
+                      self.sizes, out=out[:, 0])
         k = len(self.targets)
         if len(self._used):
             self._aggregates(rows, out[:, 1:len(self.columns) - k])
@@ -874,23 +894,32 @@ class Team:
         """:meth:`_member_view` (its reference), the copying left to when
         :meth:`command` knows which runtimes step (:meth:`_fill`: only the columns
         they read, a fraction of the view; copying all of it was most of its
-        cost). Team-target columns ``relative`` wrote in place need no copy."""
+        cost). Team-target columns ``relative`` wrote in place need no copy.
+        What depends only on the layout (the view's dtype and buffer, which
+        columns are in place) is worked out once per layout (``_plans``)."""
         m, c = rows.shape
-        dtype = np.result_type(rows.dtype, np.float32,
-                               *(col.dtype for cols in self._target_cols
-                                 for col in cols[:2]))
-        buf = self._view_buffer(m, c, dtype)
+        cols = self._target_cols
+        key = ("stage", m, c, rows.dtype, self._col_dtypes)
+        plan = self._plans.get(key)
+        if plan is None or plan[0] is not self._view or (
+                plan[2] is not self._in_place[0]):
+            dtype = np.result_type(rows.dtype, np.float32, *self._col_dtypes)
+            buf = self._view_buffer(m, c, dtype)
+            in_place = self._in_place[1] if self._in_place[0] is buf else ()
+            # per target column: read from its source (True) or written in place
+            copy = tuple(j not in in_place for j in range(c, c + 3 * len(cols)))
+            plan = self._plans[key] = (buf, copy, self._in_place[0])
+        buf, copy, _ = plan
         sel = None if self._all_rows else self.members
         src: list[tuple[np.ndarray, np.ndarray | None] | None] = []
-        in_place = self._in_place[1] if self._in_place[0] is buf else ()
-        j = c
-        for cols in self._target_cols:
-            for col in cols:
-                # None: relative wrote it in place (out=)
-                src.append(None if j in in_place else (col, sel))
-                j += 1
-        self._rows = buf
+        i = 0
+        for three in cols:
+            for col in three:
+                src.append((col, sel) if copy[i] else None)
+                i += 1
+        self._sensed = buf
         self._lazy = (rows, src)
+        self._copied = set()
 
     def _fill(self, columns: Sequence[int] | None) -> None:
         """Copy the view's ``columns`` (None: all) into the staged view."""
@@ -913,32 +942,50 @@ class Team:
             got = self._reads[key] = (need, runtimes, [j for j in need if j >= c])
         return got
 
-    def _relative_out(self, obs: np.ndarray, j: int
-                      ) -> tuple[np.ndarray, np.ndarray] | None:
-        """Where ``relative`` may write team target ``j``'s distance and angle: the
+    def _relative_outs(self, obs: np.ndarray
+                       ) -> list[tuple[np.ndarray, np.ndarray]] | None:
+        """Where ``relative`` may write each team target's distance and angle: the
         view's own columns, when the members are every bottom row in order and
-        the view is float32 (None: it returns new arrays, copied later)."""
-        bottom = self.bottom
+        the view is float32 (None: it returns new arrays, copied later). Sets
+        ``_in_place`` (the view and the columns written there). Worked out once
+        per layout of ``obs`` and view."""
+        key = ("out", obs.shape, obs.dtype)
+        plan = self._plans.get(key)
+        if plan is not None and plan[0] is self._view:
+            self._in_place = plan[1]
+            return plan[2]
         if not (self._all_rows and obs.dtype == np.float32 and obs.ndim == 2
-                and _takes(bottom.relative, "out")):  # type: ignore[attr-defined]
+                and _takes(self._bottom.relative, "out")):  # type: ignore
+            self._in_place = (None, frozenset())
             return None
         m, c = obs.shape
         buf = self._view_buffer(m, c, np.dtype(np.float32))
-        if self._in_place[0] is not buf:
-            self._in_place = (buf, set())
-        self._in_place[1].update((c + 3 * j, c + 3 * j + 1))
-        return buf[:, c + 3 * j], buf[:, c + 3 * j + 1]
+        outs = [(buf[:, c + 3 * j], buf[:, c + 3 * j + 1])
+                for j in range(len(self.targets))]
+        self._in_place = (buf, frozenset(
+            c + 3 * j + d for j in range(len(self.targets)) for d in (0, 1)))
+        self._plans[key] = (buf, self._in_place, outs)
+        return outs
+
+    def _relative_out(self, obs: np.ndarray, j: int
+                      ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Team target ``j``'s pair of :meth:`_relative_outs`."""
+        outs = self._relative_outs(obs)
+        return None if outs is None else outs[j]
 
     def _compute_targets(self, obs: np.ndarray) -> None:
         """Each team target of each team, and what each member sees of it."""
         if not self.targets:
             return
-        bottom = self.bottom
+        bottom = self._bottom
+        lowest = not isinstance(self.world, Team)
+        outs = self._relative_outs(obs) if lowest else None
         cols = []
-        self._in_place = (None, set())
+        dtypes: list[np.dtype] = []
+        shared = self._shared
         for j, (name, sensed) in enumerate(self.targets.items()):
-            if self._shared is not None and name in self._shared:
-                xy, valid = self._shared[name]
+            if shared is not None and name in shared:
+                xy, valid = shared[name]
                 # what the upper team built is the same for all its agents, and a
                 # team of ours lies inside one upper team: one agent says it
                 sees = valid.take(self._tfirst)
@@ -947,26 +994,31 @@ class Team:
             self._sees[:, j] = sees
             if self.share:
                 self.world._shared[name] = (xy, valid)  # type: ignore[union-attr]
-            if not isinstance(self.world, Team):
-                out = self._relative_out(obs, j)
-                if out is None:
+            if lowest:
+                if outs is None:
                     dist, ang = bottom.relative(xy, valid)  # type: ignore
                 else:
-                    dist, ang = bottom.relative(xy, valid, out=out)  # type: ignore
+                    dist, ang = bottom.relative(xy, valid, out=outs[j])  # type: ignore
                 cols.append((dist, ang, valid))
+                dtypes += (dist.dtype, ang.dtype)
         self._target_cols = cols
+        self._col_dtypes = tuple(dtypes)
 
     def _team_target(self, bottom: Spatial, sensed: str
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Of the targets the team's agents sense, the one nearest to the team's
         centroid (ties: the agent first in :attr:`agents`): its position for every
         agent of the team (``xy``, (n, 2)), whether the team sees one (``valid`` per
-        agent, ``sees`` per team). Compiled (:mod:`hfa_marl._team_kernels`: two
-        loops over the agents around one ``np.hypot`` of the few candidates that may
-        be nearest), bit for bit :meth:`_team_target_numpy`, which it falls back to
-        for positions that are not float or not finite."""
-        n = int(bottom.n_agents)  # type: ignore[attr-defined]
-        if _takes(bottom.target_positions, "indexed"):
+        agent, ``sees`` per team). Compiled (:mod:`hfa_marl._team_kernels`: one
+        pass over the agents per team, then one ``np.hypot`` of the few
+        candidates that may be nearest), bit for bit :meth:`_team_target_numpy`,
+        which it falls back to for positions that are not float or not finite."""
+        indexed = self._indexed.get(type(bottom))
+        if indexed is None:
+            indexed = _takes(bottom.target_positions, "indexed")
+            if "target_positions" not in getattr(bottom, "__dict__", ()):
+                self._indexed[type(bottom)] = indexed  # a method of its class
+        if indexed:
             # the world's own index of what each agent senses: no (n, 2) table
             table, which, ok = bottom.target_positions(  # type: ignore[call-arg]
                 sensed, indexed=True)
@@ -980,28 +1032,37 @@ class Team:
             ok = np.asarray(ok, dtype=bool)
         if type(which) is not np.ndarray or which.dtype != np.intp:
             which = np.asarray(which, dtype=np.intp)
-        if (table.dtype in _FLOATS and me.dtype in _FLOATS
-                and table.ndim == me.ndim == 2):
-            k = _kernels()
-            ta = self._ta
-            direct = self._tall and self._torder is None
+        dtype = table.dtype
+        if dtype in _FLOATS and me.dtype in _FLOATS and table.ndim == me.ndim == 2:
             scratch = self._scratch.get(sensed)
-            if scratch is None or scratch[4].dtype != table.dtype:
-                m = len(ta)
+            if (scratch is None or scratch[4].dtype != dtype
+                    or len(scratch[4]) != len(me)
+                    or len(scratch[6]) < len(table) + 1):
+                m, n = len(self._ta), int(bottom.n_agents)  # type: ignore
                 scratch = self._scratch[sensed] = (
                     np.empty(m), np.empty(m), np.empty(m, np.int64),
                     np.empty(m, np.int64),
                     # (n, 2) column-major: ``relative`` reads x and y as columns
-                    np.empty((2, n), table.dtype).T, np.empty(n, np.bool_))
-            dx, dy, cand, team, xy, valid = scratch
-            got, dx, dy, cand, team = k.near_indexed(
-                table, which, ok, me, ta, self._korder, self._kstarts, self._kcount,
-                direct, dx, dy, cand, team)
+                    np.empty((2, n), dtype).T, np.empty(n, np.bool_),
+                    # a counter, then per row of the table the tag of the team
+                    # that last counted it (near_indexed)
+                    np.zeros(len(table) + 1, np.int64),
+                    # what xy and valid hold per team (-1: nothing yet)
+                    np.zeros((self.n_teams, 2), dtype),
+                    np.full(self.n_teams, -1, np.int8))
+            dx, dy, cand, team, xy, valid, stamp, held, state = scratch
+            k = _compiled if _compiled is not None else _kernels()
+            ta, order, starts, count = self._ta, self._korder, self._kstarts, \
+                self._kcount
+            direct = self._direct
+            got = k.near_indexed(table, which, ok, me, ta, order, starts, count,
+                                 direct, dx, dy, cand, team, stamp)
             if got >= 0:
                 h = np.hypot(dx[:got], dy[:got])
-                return k.spread_indexed(h, cand, team, got, table, which, ta,
-                                        self._korder, self._kstarts, self._kcount, n,
-                                        direct, self._tall, xy, valid)
+                sees = k.spread_indexed(h, cand, team, got, table, which, ta, order,
+                                        starts, count, len(xy), direct, self._tall,
+                                        xy, valid, held, state)
+                return xy, valid, sees
         pos = table if not len(which) else _gather(table, which, ok)
         return self._team_target_numpy(bottom, sensed, pos, ok, me)
 
@@ -1087,57 +1148,57 @@ class Team:
         if self._sensed is None:
             raise HFAError("Team.command: call sense(obs) first, once every tick")
         rows, lazy, copied = self._sensed, self._lazy, self._copied
-        self._rows = None
+        self._sensed = self._lazy = None
         cmd = np.array(commands, dtype=np.int64).reshape(-1)  # a copy: kept as _last
-        if cmd.shape != (self.n_teams,) or cmd.min() < 0 or cmd.max() > self.idle:
-            raise ValueError(
-                f"commands must be {self.n_teams} indices into {list(self.actions)}, "
-                f"got {cmd.tolist()}"
-            )
-        issue = (cmd != self.idle) & (cmd != self._last)
+        last = self._last
+        # the same commands as last tick (checked then; the usual case): no issue
+        if cmd.shape != last.shape or cmd.tobytes() != last.tobytes():
+            if cmd.shape != (self.n_teams,) or not (
+                    cmd.view(np.uint64) <= self.idle).all():  # negatives: huge
+                raise ValueError(
+                    f"commands must be {self.n_teams} indices into "
+                    f"{list(self.actions)}, got {cmd.tolist()}"
+                )
+            issue = (cmd != self.idle) & (cmd != last)
+            if issue.any():
+                self._issue(cmd, issue)
         self._last = cmd
-        if issue.any():
-            self.current[issue] = cmd[issue]
-            self.issued[np.flatnonzero(issue), cmd[issue]] += 1
-            hit = issue[self.team_of]
-            mc = self.current[self.team_of]
-            for k in np.unique(cmd[issue]).tolist():
-                rt = self._runtimes[k]
-                if rt is not None:
-                    who = np.flatnonzero(hit & (mc == k))
-                    _restart(rt, who, agent_keys(self._rng, len(who)))
-            self._in_use = np.unique(self.current).tolist()  # per team, not member
-        cur = self.current
         used = self._in_use
         extra = None
         if lazy is not None:  # the view's columns: only those its runtimes read
-            need, runtimes, later = self._reads_of(used)
+            got = self._reads_now
+            if got is None or got[0] is not used:  # used changes on issues only
+                got = self._reads_now = (used, self._reads_of(used))
+            need, runtimes, later = got[1]
             own = lazy[0]
-            if runtimes and all(rt.takes_extra(own) for rt in runtimes):
+            direct = bool(runtimes)
+            for rt in runtimes:
+                direct = direct and rt.takes_extra(own)
+            if direct:
                 # the members' own columns read where they are (the world's
                 # observation), the team-target ones from the view: no copy
                 _fill(rows, lazy, copied, later)
                 rows, extra = own, rows[:, own.shape[1]:]
             else:
                 _fill(rows, lazy, copied, need)
-        mc = None if len(used) == 1 else cur.take(self.team_of)
-        rt = self._runtimes[used[0]] if mc is None and used[0] >= 0 else None
-        if rt is not None:  # one behavior for every member: its actions as they are
-            out = np.asarray(_step(rt, rows, None, extra), dtype=np.int64)  # fresh
-            used = []
+        who_of = self._who_of()
+        if who_of is None:  # one command for every member
+            k = used[0]
+            rt = self._runtimes[k] if k >= 0 else None
+            if rt is not None:  # its actions as they are
+                out = np.asarray(_step(rt, rows, None, extra), dtype=np.int64)
+            else:
+                out = np.full(len(self.members),
+                              self._member_idle if k < 0 else self._atomic[k],
+                              dtype=np.int64)
         else:
             out = np.full(len(self.members), self._member_idle, dtype=np.int64)
-        for k in used:
-            if k < 0:
-                continue
-            who = None if mc is None else np.flatnonzero(mc == k)
-            rt = self._runtimes[k]
-            if rt is None:
-                out[slice(None) if who is None else who] = self._atomic[k]
-            elif who is None:
-                out[:] = _step(rt, rows, None, extra)
-            else:
-                out[who] = _step(rt, rows, who, extra)
+            for k, who in who_of:
+                rt = self._runtimes[k]
+                if rt is None:
+                    out[who] = self._atomic[k]
+                else:
+                    out[who] = _step(rt, rows, who, extra)
         if isinstance(self.world, Team):
             if self._all_rows:  # every lower team, in order: ``out`` is their row
                 return self.world.command(out)
@@ -1145,6 +1206,35 @@ class Team:
             lower[self.members] = out
             return self.world.command(lower)
         return out
+
+    def _issue(self, cmd: np.ndarray, issue: np.ndarray) -> None:
+        """Issue ``cmd`` to the teams ``issue``: their members restart in the
+        command's runtime; what depends on who runs what is worked out again."""
+        self.current[issue] = cmd[issue]
+        self.issued[np.flatnonzero(issue), cmd[issue]] += 1
+        hit = issue[self.team_of]
+        mc = self.current[self.team_of]
+        for k in np.unique(cmd[issue]).tolist():
+            rt = self._runtimes[k]
+            if rt is not None:
+                who = np.flatnonzero(hit & (mc == k))
+                _restart(rt, who, agent_keys(self._rng, len(who)))
+        self._in_use = np.unique(self.current).tolist()  # per team, not member
+        self._who = None
+
+    def _who_of(self) -> list[tuple[int, np.ndarray]] | None:
+        """The members of each command in use, ``(command, members)``, built once
+        each time a command is issued (None: one command for every member, or
+        none yet)."""
+        used = self._in_use
+        if len(used) == 1:
+            return None
+        got = self._who
+        if got is None or got[0] is not used:
+            mc = self.current.take(self.team_of)
+            got = self._who = (used, [(k, np.flatnonzero(mc == k)) for k in used
+                                      if k >= 0])
+        return got[1]
 
     def runtime(self, command: str) -> VectorRuntime | None:
         """The members' runtime of a command (None for an atomic command)."""

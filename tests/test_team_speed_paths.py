@@ -265,6 +265,8 @@ def _compiled_agrees(team: Team, fake: _Sensed) -> None:
     for f, r in zip(fast, ref, strict=True):
         assert f.dtype == r.dtype and f.shape == r.shape
         assert np.array_equal(f, r, equal_nan=f.dtype.kind == "f")
+        if f.dtype.kind == "f":  # bit for bit: signed zeros too
+            assert np.array_equal(np.signbit(f), np.signbit(r))
     if np.isfinite(fake.positions).all() and np.isfinite(fake._pos).all():
         assert np.array_equal(fast[0].astype(np.float64), lex[0])
         assert np.array_equal(fast[1], lex[1]) and np.array_equal(fast[2], lex[2])
@@ -575,3 +577,182 @@ def test_step_with_extra_columns_is_the_joined_table(lib):
             assert np.array_equal(got, want), (n, tick)
         with pytest.raises(ValueError):
             a.step(full[:, :split], extra=full[:, split + 1:])
+
+
+# ------------------------------------- kept across ticks: stamps, held targets
+
+
+def test_indexed_kernel_keeps_every_possible_nearest_across_calls():
+    """``near_indexed`` with its row stamps kept from call to call (tags never
+    cleared) gives what it gives with fresh stamps, and its survivors hold the
+    nearest by ``np.hypot`` (first in order on ties) of each team."""
+    from hfa_marl import _team_kernels as k
+
+    rng = np.random.default_rng(31)
+    kept = np.zeros(1, np.int64)
+    for trial in range(300):
+        n = int(rng.integers(1, 40))
+        rows = int(rng.integers(1, 8))
+        if len(kept) < rows + 1:  # the table grew: fresh stamps, as Team does
+            kept = np.zeros(rows + 1, np.int64)
+        table = rng.choice(rng.uniform(0, 10, (3, 2)), rows).astype(np.float32)
+        which = rng.integers(0, rows, n).astype(np.intp)
+        ok = rng.random(n) < rng.choice([0.2, 0.7, 1.0])
+        me = rng.uniform(0, 10, (n, 2)).astype(np.float32)
+        cuts = np.sort(rng.choice(np.arange(1, n), min(n - 1, 3), replace=False)) \
+            if n > 1 else np.zeros(0, np.intp)
+        starts = np.concatenate([[0], cuts]).astype(np.intp)
+        count = np.diff(np.concatenate([starts, [n]])).astype(np.intp)
+        a = np.arange(n, dtype=np.intp)
+        outs = []
+        for stamp in (kept, np.zeros(rows + 1, np.int64)):
+            bufs = (np.empty(n), np.empty(n), np.empty(n, np.int64),
+                    np.empty(n, np.int64))
+            got = k.near_indexed(table, which, ok, me, a, a, starts, count, True,
+                                 *bufs, stamp)
+            outs.append((got, *(b[:got].copy() for b in bufs)))
+        assert outs[0][0] == outs[1][0]
+        for x, y in zip(outs[0][1:], outs[1][1:], strict=True):
+            assert np.array_equal(x, y)
+        _, _, _, cand, team = outs[0]
+        for g in range(len(starts)):
+            mine = np.arange(starts[g], starts[g] + count[g])
+            c = mine[ok[mine]]
+            if not len(c):
+                assert g not in team.tolist()
+                continue
+            centre = np.array([np.bincount(np.zeros(len(mine), np.intp),
+                                           weights=me[mine, j])[0]
+                               for j in (0, 1)]) / len(mine)
+            off = table[which[c]].astype(np.float64) - centre
+            first = c[np.argmin(np.hypot(off[:, 0], off[:, 1]))]
+            assert first in cand[team == g].tolist(), trial
+
+
+def test_held_team_targets_are_rewritten_exactly_when_they_change(lib):
+    """The team target's buffers kept across calls, each team written only when
+    its target changed: a run of situations where some teams keep their target,
+    some change it, lose it or find one at a signed zero, checked against the
+    numpy path each call, for team layouts in order, shuffled and partial."""
+    n = 24
+    world = _world(n)
+    rng = np.random.default_rng(41)
+    layouts = [*_layouts(n, rng), [range(n)], [[i] for i in range(n)]]
+    for teams in layouts:
+        team = Team(world, ["harvest"], teams=teams, library=lib)
+        table = np.array([[10.0, 10.0], [0.0, 5.0], [-0.0, 5.0], [90.0, 0.0],
+                          [90.0, -0.0]], dtype=np.float32)
+        me = np.ascontiguousarray(rng.uniform(0, 100, (n, 2)).astype(
+            np.float32).T).T
+        which = rng.integers(0, len(table), n)
+        ok = rng.random(n) < 0.5
+        for _ in range(40):
+            # a few agents change what they sense, or whether they sense it
+            flip = rng.random(n) < 0.1
+            which = np.where(flip, rng.integers(0, len(table), n), which)
+            ok = np.where(rng.random(n) < 0.05, ~ok, ok)
+            _compiled_agrees(team, _IndexedSensed(me, table, which, ok))
+
+
+def test_done_fraction_compiled_and_numpy_agree(lib, monkeypatch):
+    """The done fraction of ``sense``: the compiled count and numpy's reduceat,
+    with one command for all members and with several (``member_done``)."""
+    from hfa_marl import controllers
+
+    controllers._kernels()  # numba loaded: sense takes the compiled count
+    n = 30
+    world = _world(n)
+    rng = np.random.default_rng(13)
+    team = Team(world, ["harvest", "deposit"], library=lib,
+                teams=[range(0, 7), range(7, 8), range(8, 30)])
+    obs = world.reset(0)
+    team.reset_members(0)
+    for tick in range(20):
+        team.sense(obs)
+        cmd = rng.integers(0, 2, 3) if tick % 5 == 0 else [team.idle] * 3
+        team.command(cmd)
+        for rt in team._runtimes:
+            rt.done[0][:] = rng.random(n) < 0.4
+        fast = team.sense(obs)[:, 0].copy()
+        with monkeypatch.context() as mp:
+            mp.setattr(controllers, "_compiled", None)
+            slow = team.sense(obs)[:, 0].copy()
+        ref = np.add.reduceat(team.member_done().astype(np.float64),
+                              team._starts) / team.sizes
+        assert np.array_equal(fast, slow) and np.array_equal(fast, ref)
+        team.command([team.idle] * 3)
+
+
+def test_commands_kept_from_tick_to_tick_act_as_masks_each_tick(lib):
+    """The members of each command found once per issue (``_who_of``) against
+    masks made every tick, several commands and teams at once, atomic commands
+    included; repeated commands skip the checks but bad ones still raise."""
+    from hfa_marl.controllers import Command
+
+    def make():
+        world = ForagingWorld(n_agents=40, sight_range=20.0, arena_size=100.0,
+                              n_food_patches=4, food_per_patch=300,
+                              max_cycles=10**6)
+        team = Team(world, ["harvest", "deposit", Command("rest", "idle"),
+                            "go-to__A__station"], library=lib,
+                    teams=[range(0, 10), range(10, 13), range(13, 40)])
+        return world, team
+
+    def per_tick(team):
+        used = team._in_use
+        if len(used) == 1:
+            return None
+        mc = team.current.take(team.team_of)
+        return [(k, np.flatnonzero(mc == k)) for k in used if k >= 0]
+
+    runs = []
+    for reference in (False, True):
+        world, team = make()
+        if reference:
+            team._who_of = lambda team=team: per_tick(team)
+        obs = world.reset(2)
+        team.reset_members(2)
+        rng = np.random.default_rng(8)
+        acts = []
+        for tick in range(80):
+            team.sense(obs)
+            cmd = (rng.integers(0, len(team.actions), 3) if tick % 7 == 0
+                   else [team.idle] * 3)
+            a = np.full(40, world.actions.index("idle"))
+            a[team.agents] = team.command(cmd)
+            acts.append((a.copy(), team.member_done().copy()))
+            obs, *_ = world.step(a)
+        runs.append(acts)
+        for bad in ([-1, 0, 0], [0, team.idle + 1, 0], [0, 0]):
+            team.sense(obs)
+            with pytest.raises(ValueError):
+                team.command(bad)
+    for (a, d), (b, e) in zip(*runs, strict=True):
+        assert np.array_equal(a, b) and np.array_equal(d, e)
+
+
+def test_the_member_view_follows_the_layout_of_the_observations(lib):
+    """What a team works out once per layout (the view's columns written in
+    place, its dtype) is worked out again when the observations change layout:
+    float32 column-major (the world's), row-major, float64, and back; the view
+    is each time the observation rows beside the team-target columns."""
+    n = 12
+    world = _world(n, sight=40.0)
+    team = Team(world, ["harvest", "go-to__A__team-food"], library=lib,
+                teams=[range(0, 5), range(5, 12)])
+    obs = world.reset(4)
+    team.reset_members(4)
+    forms = [lambda o: o, np.ascontiguousarray, lambda o: o.astype(np.float64),
+             lambda o: o, lambda o: np.asfortranarray(o.astype(np.float64)),
+             lambda o: o]
+    for tick in range(24):
+        seen = forms[tick % len(forms)](obs)
+        team.sense(seen)
+        got = team._rows.copy()
+        xy, valid, _ = team._team_target_numpy(world, "nearest-food")
+        dist, ang = world.relative(xy, valid)
+        ref = np.column_stack([seen, dist, ang, valid.astype(np.float64)])
+        assert got.dtype == np.result_type(seen.dtype, np.float32)
+        assert np.array_equal(got.astype(np.float64), ref.astype(np.float64))
+        a = team.command([tick % 2, tick % 2])
+        obs, *_ = world.step(a)
