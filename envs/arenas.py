@@ -24,15 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from hfa_marl.envs import world as _world
 from hfa_marl.envs.config import ForagingConfig, draw_layout
-from hfa_marl.envs.world import (
-    _BELOW_PI32,
-    PI32,
-    ForagingWorld,
-    _nearest,
-    _target,
-)
+from hfa_marl.envs.world import _BELOW_PI32, PI32, ForagingWorld
 
 __all__ = ["ArenaWorld", "arenas_supported"]
 
@@ -106,8 +99,6 @@ class ArenaWorld(ForagingWorld):
         self._kpx = np.ascontiguousarray(pxy[:, :, 0])  # (K, P)
         self._kpy = np.ascontiguousarray(pxy[:, :, 1])
         a = self.arena_of
-        self._apx = np.ascontiguousarray(self._kpx[a].T)  # (P, N): per agent
-        self._apy = np.ascontiguousarray(self._kpy[a].T)
         self._amounts0 = np.array([[q[2] for q in lay.patches] for lay in layouts],
                                   dtype=np.int64).reshape(k_ar, p)
         self._amounts = self._amounts0.copy()
@@ -129,6 +120,9 @@ class ArenaWorld(ForagingWorld):
         self._t = 0
         self._deposited = np.zeros(k_ar, dtype=np.int64)
         self._regrow_acc = 0.0
+        # the compiled pass reads each agent's arena's rows of these
+        self._arena = a
+        self._tables = (a, self._stations, wps, np.stack(self._kpxy))
         return self._observe()
 
     # ------------------------------------------------------ spatial protocol
@@ -186,95 +180,6 @@ class ArenaWorld(ForagingWorld):
     def ledgers(self) -> list[dict[str, int]]:
         """One :meth:`food_ledger` per arena."""
         return [self.food_ledger(k) for k in range(self.n_arenas)]
-
-    def _add_deposits(self, unloaded: np.ndarray) -> None:
-        self._deposited += np.bincount(self.arena_of, weights=unloaded,
-                                       minlength=self.n_arenas).astype(np.int64)
-
-    # ---------------------------------------------------------------- observe
-    def _station_xy(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._asx, self._asy  # each agent's own arena's station
-
-    def _waypoint_xys(self) -> np.ndarray:
-        return self._awp  # (W, 2, N): each agent's own arena's waypoints
-
-    def _food_columns(self, x: np.ndarray, y: np.ndarray, c: np.ndarray,
-                      s: np.ndarray, dist: np.ndarray, ang: np.ndarray,
-                      below: np.ndarray) -> None:
-        """As the single world's, each agent over its own arena's patches: the same
-        float32 operations in the same order, so the same bits."""
-        n = len(x)
-        p = self._amounts.shape[1]
-        has = self._amounts > 0  # (K, P)
-        if n <= _world._BATCH_PATCHES and p <= 8:
-            # all patches in one pass of (P, n) arrays
-            d2 = np.subtract(x, self._apx)
-            d2 *= d2
-            tmp = np.subtract(y, self._apy)
-            tmp *= tmp
-            d2 += tmp
-            if not has.all():
-                d2 += self._empty_patches(has)
-            best, near = _nearest(d2)
-        else:
-            near, best = self._nearest_loop_arenas(x, y, has)
-        # an arena with no food left: every patch at inf, so near is 0 (an empty
-        # patch: nothing below), best is inf (nothing under, nothing seen)
-        self._near = near
-        r = np.float32(self._config.patch_radius)
-        self._under = best <= r * r
-        flat = self._flat_base + near
-        np.multiply(self._amounts.reshape(-1).take(flat), self._under, out=below,
-                    casting="unsafe")  # exact: small ints, or 0
-        kx, ky = self._kpxy
-        _target(kx.take(flat), ky.take(flat), x, y, c, s, dist, ang)
-        sight = self._config.sight_range
-        if math.isfinite(sight):  # inf (no food in the arena) is never in sight
-            self._seen = best <= np.float32(sight) ** 2
-        else:  # every agent of an arena with food
-            self._seen = has.any(axis=1).take(self.arena_of)
-        if not self._seen.all():
-            unseen = ~self._seen
-            dist[unseen] = self.no_food_distance
-            ang[unseen] = 0.0
-
-    def _empty_patches(self, has: np.ndarray) -> np.ndarray:
-        """(P, n) float32: +inf where the patch is empty in that agent's arena, else
-        0 (added to the squared distances); remade only when a patch empties."""
-        key = has.tobytes()
-        got = getattr(self, "_empty_cache", None)
-        if got is None or got[0] != key:
-            inf = np.where(has.T.take(self.arena_of, axis=1), np.float32(0),
-                           np.float32(np.inf)).astype(np.float32)
-            got = self._empty_cache = (key, inf)
-        return got[1]
-
-    def _nearest_loop_arenas(self, x: np.ndarray, y: np.ndarray, has: np.ndarray
-                             ) -> tuple[np.ndarray, np.ndarray]:
-        """The nearest patch with food of each agent's arena and its squared
-        distance (inf, patch 0 where none), one patch at a time over n-long
-        buffers (many agents); :func:`~hfa_marl.envs.world._nearest`'s answer."""
-        n = len(x)
-        best = np.full(n, np.inf, dtype=np.float32)
-        near_f = np.zeros(n, dtype=np.float32)
-        d2 = np.empty(n, dtype=np.float32)
-        tmp = np.empty(n, dtype=np.float32)
-        a = self.arena_of
-        for q in range(has.shape[1]):
-            if not has[:, q].any():
-                continue
-            np.subtract(x, self._apx[q], out=d2)
-            np.multiply(d2, d2, out=d2)
-            np.subtract(y, self._apy[q], out=tmp)
-            np.multiply(tmp, tmp, out=tmp)
-            np.add(d2, tmp, out=d2)
-            if not has[:, q].all():
-                d2[~has[a, q]] = np.inf  # this patch is empty in that arena
-            np.subtract(np.float32(q), near_f, out=tmp)
-            tmp *= d2 < best
-            near_f += tmp
-            np.minimum(best, d2, out=best)
-        return near_f.astype(np.intp), best
 
     # ------------------------------------------------------------------- load
     def _load(self, loaders: np.ndarray) -> None:

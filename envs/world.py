@@ -1,4 +1,4 @@
-"""The batched numpy core of the foraging world: every agent in arrays, one pass a tick.
+"""The batched core of the foraging world: every agent in arrays, one pass a tick.
 
 :class:`ForagingWorld` takes and returns numpy arrays for all agents at once::
 
@@ -6,12 +6,15 @@
     obs = world.reset(seed=0)                      # (n, d) float32
     obs, rewards, terminations, truncations = world.step(actions)   # actions: (n,) ints
 
-Nothing in :meth:`ForagingWorld.step` or :meth:`ForagingWorld.observe` loops over
-agents in Python; the only Python loops run over the few patches, obstacles, rays and
-waypoints, the collision rounds, and (in :mod:`hfa_marl.envs.grid`, the neighbour grid
-behind bodies and the crowd senses) the rows of a search disk and the chunks of
-candidate pairs. State is float32 (positions, headings) and int32 (stored food); patch
-amounts are int64.
+A tick is compiled (:mod:`hfa_marl.envs._world_kernels`, numba, loaded by the first
+observation): one loop over the agents moves them and loads and unloads food, one
+observes them (station, nearest patch, waypoints, rays), with numpy's ``cos``,
+``sin`` and ``arctan2`` between (LLVM's trigonometry need not give numpy's bits);
+the same float32 operations as the numpy code it replaced (the tests' reference,
+``tests/test_world_kernels.py``), so the same bits. The contested loads (random
+priorities), the collision rounds and the crowd senses (:mod:`hfa_marl.envs.grid`,
+the neighbour grid, itself compiled) are called from here. State is float32
+(positions, headings) and int32 (stored food); patch amounts are int64.
 
 Observations are returned as an (n, d) array in Fortran order (each column is
 contiguous, which is what column-wise consumers such as a vectorized HFA runtime
@@ -48,23 +51,25 @@ RAYS = (
 PI32 = np.float32(np.pi)  # 3.1415927 (just above pi): the float32 bound of angles
 _TWO_PI32 = np.float32(2 * np.pi)
 _BELOW_PI32 = np.nextafter(PI32, np.float32(0))
-_EPS = 1e-4  # slack of obstacle ray hits, see ForagingWorld._obstacle_rays
+_EPS = 1e-4  # slack of obstacle ray hits, see _world_kernels.observe
 #: Rounds of pairwise separation between bodies after the moves of a tick.
 COLLISION_ROUNDS = 4
 #: Passes that put still-overlapping bodies back before all movers are put back.
 _MAX_FIX_PASSES = 32
-#: Up to this many agents, the observation pass works on (patches, n) and (rays, n)
-#: arrays, a handful of numpy calls in all; beyond, one patch or ray at a time
-#: over n-long buffers that stay in cache (same float32 operations, same bits).
+#: The previous numpy observation pass's switch between (patches, n) / (rays, n)
+#: arrays and one patch or ray at a time; the compiled pass has one loop for every
+#: agent count. Kept for the tests that set them; read by no code here.
 _BATCH_PATCHES = 4096
 _BATCH_RAYS = 4096
-#: The rows of [c, s, a, b, -c, -s, -a, -b] (a = (c - s) r, b = (c + s) r, r =
-#: sqrt(1/2)) that are each ray's direction (x and y), in RAYS order.
-_RAY_UX = np.array([0, 2, 3, 5, 1], dtype=np.intp)
-_RAY_UY = np.array([1, 3, 6, 0, 4], dtype=np.intp)
-#: The lowest set bit of each byte (0 for 0): the first patch at the minimum.
-_LOW_BIT = np.array([0] + [(b & -b).bit_length() - 1 for b in range(1, 256)],
-                    dtype=np.intp)
+_INTP = np.dtype(np.intp)
+_NO_PROP = np.zeros((2, 0), dtype=np.float32)
+#: The compiled kernels (:mod:`hfa_marl.envs._world_kernels`), loaded (numba
+#: imported) by the first observation: importing the package does not load numba.
+_kernels: Any = None
+#: The compiled tick's float32 parameters, in the order of its vector (then the
+#: six turns and the six moves of the actions).
+_PARAM_NAMES = ("pi", "two_pi", "below_pi", "size", "station_r", "patch_r2",
+                "sight2", "half", "cap", "r2", "eps", "inv0", "far")
 _CAT = FeatureKind.CATEGORICAL.value
 _CON = FeatureKind.CONTINUOUS.value
 _TOR = FeatureKind.TOROIDAL.value
@@ -79,6 +84,26 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     v = a.view()
     v.flags.writeable = False
     return v
+
+
+def _params(*, turn: np.ndarray, move: np.ndarray, **values: Any) -> np.ndarray:
+    """The kernels' float32 parameter vector (``_PARAM_NAMES``, then ``turn`` and
+    ``move`` of each action)."""
+    assert set(values) == set(_PARAM_NAMES)
+    return np.concatenate([
+        np.array([values[k] for k in _PARAM_NAMES], dtype=np.float32),
+        np.asarray(turn, dtype=np.float32), np.asarray(move, dtype=np.float32),
+    ])
+
+
+def _load_kernels() -> Any:
+    """The compiled tick (numba imported on the first call)."""
+    global _kernels
+    if _kernels is None:
+        from hfa_marl.envs import _world_kernels
+
+        _kernels = _world_kernels
+    return _kernels
 
 
 class ForagingWorld:
@@ -127,13 +152,33 @@ class ForagingWorld:
         self._rng: np.random.Generator | None = None
         self._layout: Layout | None = None
         self._t = 0
-        self._deposited = 0
+        self._deposited = np.zeros(1, dtype=np.int64)
         self._regrow_acc = 0.0
         self._stale = True
         self._turn_table = np.array(
             [0.0, config.turn_rate, -config.turn_rate, 0.0, 0.0, 0.0], dtype=np.float32
         )
         self._move_table = np.array([config.speed, 0, 0, 0, 0, 0], dtype=np.float32)
+        # the compiled tick's inputs: cosines and sines of the headings (of the
+        # last observation), the caches it leaves for the next step, every float32
+        # constant (each computed as the numpy formulas did)
+        self._cs = np.zeros((2, n), dtype=np.float32)  # (no views of it are kept:
+        # a copied world's would be copies)
+        self._near = np.zeros(n, dtype=np.intp)
+        self._flags = np.zeros((3, n), dtype=bool)  # inside, under, seen
+        self._arena = np.zeros(n, dtype=np.intp)  # one arena: every agent's is 0
+        self._bodies = config.agent_radius > 0
+        r = np.float32(config.patch_radius)
+        self._prm = _params(
+            pi=PI32, two_pi=_TWO_PI32, below_pi=_BELOW_PI32,
+            size=np.float32(size), station_r=np.float32(config.station_radius),
+            patch_r2=r * r, sight2=np.float32(config.sight_range) ** 2,
+            half=np.float32(size / 2), cap=np.float32(config.sensor_range),
+            r2=np.float32(math.sqrt(0.5)), eps=np.float32(_EPS),
+            inv0=np.float32(1.0 / (config.sensor_range + _EPS)),
+            far=np.float32(self.no_food_distance),
+            turn=self._turn_table, move=self._move_table,
+        )
 
     # ----------------------------------------------------------------- columns
     def _build_columns(self) -> None:
@@ -164,6 +209,13 @@ class ForagingWorld:
             target("crowd")
         if math.isfinite(cfg.sight_range):
             cols.append(("food-in-sight", _CAT, 0.0, 1.0))
+        names = [c[0] for c in cols]
+        #: rows of the observation the compiled pass does not write itself
+        self._agent_row = (names.index("distance-to(nearest-agent)")
+                           if cfg.sense_agents else -1)
+        self._sight_row = (names.index("food-in-sight")
+                           if math.isfinite(cfg.sight_range) else -1)
+        self._n_targets = 2 + len(self.waypoint_names)  # station, food, waypoints
         self.columns: tuple[str, ...] = tuple(c[0] for c in cols)
         self.column_kinds: tuple[str, ...] = tuple(c[1] for c in cols)
         self.column_index: Mapping[str, int] = {
@@ -275,7 +327,7 @@ class ForagingWorld:
         return {
             "in_patches": int(self._amounts.sum()),
             "carried": int(self._stored.sum(dtype=np.int64)),
-            "deposited": int(self._deposited),
+            "deposited": int(self._deposited.sum()),
         }
 
     # ------------------------------------------------------------------ reset
@@ -323,8 +375,11 @@ class ForagingWorld:
         else:
             self._stored[:] = 0
         self._t = 0
-        self._deposited = 0
+        self._deposited = np.zeros(1, dtype=np.int64)
         self._regrow_acc = 0.0
+        # the compiled pass's per-arena tables: one arena here
+        self._tables = (self._arena, self._station.reshape(1, 2),
+                        self._waypoints.reshape(1, -1, 2), self._patch_xy)
         return self._observe()
 
     def _free_positions(self, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -488,249 +543,52 @@ class ForagingWorld:
         return self._observe()
 
     def _observe(self) -> np.ndarray:
-        cfg = self._config
-        n = cfg.n_agents
-        x, y = self._pos
-        buf = np.empty((self.n_columns, n), dtype=np.float32)
-        c = np.cos(self._h)
-        s = np.sin(self._h)
-        self._cos, self._sin = c, s
-        sx, sy = self._station_xy()
-        dist = _target(sx, sy, x, y, c, s, buf[0], buf[1])
-        self._inside = dist <= np.float32(cfg.station_radius)
-        buf[2] = self._inside
-        self._food_columns(x, y, c, s, buf[3], buf[4], buf[5])
-        buf[6] = self._stored
-        row = 7
-        for wx, wy in self._waypoint_xys():
-            _target(wx, wy, x, y, c, s, buf[row], buf[row + 1])
-            row += 2
-        self._ray_columns(x, y, c, s, buf[row : row + len(RAYS)])
-        row += len(RAYS)
-        if cfg.sense_agents:
+        """The observation pass (compiled: ``_world_kernels.observe``, with
+        numpy's ``cos``, ``sin`` and one ``arctan2`` for every target); leaves the
+        caches the next step reads (``_cs``, ``_near``, ``_flags``)."""
+        k = _kernels or _load_kernels()
+        n = len(self._h)
+        buf = np.empty((len(self.columns), n), dtype=np.float32)
+        c, s = self._cs
+        np.cos(self._h, out=c)
+        np.sin(self._h, out=s)
+        lxy = np.empty((2, self._n_targets, n), dtype=np.float32)
+        near = np.empty(n, dtype=np.intp)
+        flags = np.empty((3, n), dtype=bool)
+        arena, stations, waypoints, pxy = self._tables
+        amounts = self._amounts
+        if amounts.ndim != 1:
+            amounts = amounts.reshape(-1)
+        k.observe(self._pos, self._cs, self._stored, arena, stations, waypoints, pxy,
+                  amounts, self._obstacles, self._prm, self._sight_row, buf, lxy,
+                  near, flags)
+        ang = lxy[0]
+        np.arctan2(lxy[1], ang, out=ang)
+        k.fold_angles(ang, buf, self._prm)
+        self._near = near
+        self._flags = flags
+        row = self._agent_row
+        if row >= 0:
+            x, y = self._pos
             self._agent_columns(x, y, c, s, buf[row : row + 5])
-            row += 5
-        if math.isfinite(cfg.sight_range):
-            buf[row] = self._seen
         self._stale = False
         return buf.T
 
-    def _station_xy(self) -> Any:
-        """The station's x and y for the observation pass (scalars here; one per
-        agent in a world of several arenas)."""
-        return self._station
+    @property
+    def _inside(self) -> np.ndarray:
+        """(n,) bool: inside the station (at the last observation)."""
+        return self._flags[0]
 
-    def _waypoint_xys(self) -> Any:
-        """Each waypoint's x and y for the observation pass."""
-        return self._waypoints
+    @property
+    def _under(self) -> np.ndarray:
+        """(n,) bool: inside the nearest patch with food."""
+        return self._flags[1]
 
-    def _food_columns(
-        self,
-        x: np.ndarray,
-        y: np.ndarray,
-        c: np.ndarray,
-        s: np.ndarray,
-        dist: np.ndarray,
-        ang: np.ndarray,
-        below: np.ndarray,
-    ) -> None:
-        """Nearest patch with food: distance and angle to its centre; its amount if
-        the agent is inside it. Caches ``_near`` (patch index) and ``_under``."""
-        n = len(x)
-        active = np.flatnonzero(self._amounts > 0)
-        if active.size == 0:
-            dist.fill(self.no_food_distance)
-            ang.fill(0.0)
-            below.fill(0.0)
-            self._near = np.zeros(n, dtype=np.intp)
-            self._under = np.zeros(n, dtype=bool)
-            self._seen = np.zeros(n, dtype=bool)
-            return
-        px, py = self._patch_xy
-        if n <= _BATCH_PATCHES and len(active) <= 8:
-            # few agents: all patches in one pass of (patches, n) arrays
-            d2 = np.subtract(x, px.take(active)[:, None])
-            d2 *= d2
-            tmp = np.subtract(y, py.take(active)[:, None])
-            tmp *= tmp
-            d2 += tmp
-            best, first = _nearest(d2)
-            near = active.take(first)
-        else:
-            near, best = self._nearest_loop(x, y, active)
-        self._near = near
-        r = np.float32(self._config.patch_radius)
-        self._under = best <= r * r
-        np.multiply(self._amounts.astype(np.float32).take(near), self._under, out=below)
-        _target(px.take(near), py.take(near), x, y, c, s, dist, ang)
-        sight = self._config.sight_range
-        if math.isfinite(sight):
-            # the nearest patch with food is the nearest seen one, if it is seen
-            self._seen = best <= np.float32(sight) ** 2
-            unseen = ~self._seen
-            dist[unseen] = self.no_food_distance
-            ang[unseen] = 0.0
-
-    def _nearest_loop(self, x: np.ndarray, y: np.ndarray, active: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
-        """The nearest of the ``active`` patches and its squared distance, one
-        patch at a time over n-long buffers (many agents: the arrays stay in
-        cache); :func:`_nearest`'s answer, bit for bit."""
-        n = len(x)
-        px, py = self._patch_xy
-        best = np.empty(n, dtype=np.float32)
-        near_f = np.full(n, active[0], dtype=np.float32)  # float32: SIMD-fast blends
-        d2 = np.empty(n, dtype=np.float32)
-        tmp = np.empty(n, dtype=np.float32)
-        for k, p in enumerate(active):
-            np.subtract(x, px[p], out=d2)
-            np.multiply(d2, d2, out=d2)
-            np.subtract(y, py[p], out=tmp)
-            np.multiply(tmp, tmp, out=tmp)
-            np.add(d2, tmp, out=d2)
-            if k == 0:
-                best, d2 = d2, best
-                continue
-            # near_f += (d2 < best) * (p - near_f), in place
-            np.subtract(np.float32(p), near_f, out=tmp)
-            tmp *= d2 < best
-            near_f += tmp
-            np.minimum(best, d2, out=best)
-        return near_f.astype(np.intp), best
-
-    def _ray_columns(
-        self,
-        x: np.ndarray,
-        y: np.ndarray,
-        c: np.ndarray,
-        s: np.ndarray,
-        out: np.ndarray,
-    ) -> None:
-        """Distance along each ray to the first wall or obstacle, capped at
-        ``sensor_range``."""
-        half = np.float32(self._config.arena_size / 2)
-        cap = np.float32(self._config.sensor_range)
-        hx = half - x
-        hy = half - y
-        r2 = np.float32(math.sqrt(0.5))
-        if len(x) <= _BATCH_RAYS and len(out) == len(RAYS):
-            # few agents: every ray in one pass of (rays, n) arrays, the same
-            # float32 operations as the loop below (so the same bits)
-            u = np.empty((8, len(x)), dtype=np.float32)
-            u[0] = c
-            u[1] = s
-            np.subtract(c, s, out=u[2])
-            np.add(c, s, out=u[3])
-            u[2:4] *= r2
-            np.negative(u[:4], out=u[4:])  # -(a * b) is (-a) * b, exactly
-            ux = u.take(_RAY_UX, axis=0)
-            uy = u.take(_RAY_UY, axis=0)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                tx = np.copysign(half, ux)
-                tx += hx
-                tx /= ux
-                ty = np.copysign(half, uy)
-                ty += hy
-                ty /= uy
-                np.fmin(tx, ty, out=out)
-                np.fmin(out, cap, out=out)
-                if self._n_obstacles:
-                    self._obstacle_rays(x, y, c, s, out)
-            return
-        tx = np.empty_like(x)
-        ty = np.empty_like(x)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for k, (_, angle) in enumerate(RAYS):
-                if angle == 0.0:
-                    ux, uy = c, s
-                elif angle == math.pi / 2:
-                    ux, uy = -s, c
-                elif angle == -math.pi / 2:
-                    ux, uy = s, -c
-                elif angle > 0:
-                    ux, uy = (c - s) * r2, (s + c) * r2
-                else:
-                    ux, uy = (c + s) * r2, (s - c) * r2
-                # distance to the wall the ray points at, per axis:
-                # ((L/2) sign(u) + (L/2 - x)) / u ; nan/inf when parallel -> fmin skips
-                np.copysign(half, ux, out=tx)
-                tx += hx
-                tx /= ux
-                np.copysign(half, uy, out=ty)
-                ty += hy
-                ty /= uy
-                o = out[k]
-                np.fmin(tx, ty, out=o)
-                np.fmin(o, cap, out=o)
-            if self._n_obstacles:
-                self._obstacle_rays(x, y, c, s, out)
-
-    def _obstacle_rays(
-        self,
-        x: np.ndarray,
-        y: np.ndarray,
-        c: np.ndarray,
-        s: np.ndarray,
-        out: np.ndarray,
-    ) -> None:
-        """Shorten the rays in ``out`` to the first obstacle they hit.
-
-        Per obstacle, its centre in the agent's frame is (lx, ly); a ray of direction
-        u hits at t = b - sqrt(r^2 - e^2), with b and e the centre's components along
-        and across u. For the five rays these share terms (left and right have the
-        same e^2; the diagonals' b and e swap). Since agents are outside obstacles,
-        t >= 0 exactly for hits ahead; t < 0 (behind) and nan (miss) are dropped by
-        keeping the largest 1/t, seeded with 1/sensor_range. (t is shifted by a tiny
-        eps so an agent touching an obstacle reads 0, not a rounding-negative miss.)
-        """
-        r2 = np.float32(math.sqrt(0.5))
-        eps = np.float32(_EPS)
-        inv = np.full(
-            (len(RAYS), len(x)), np.float32(1.0 / (self._config.sensor_range + _EPS))
-        )
-        lx = np.empty_like(x)
-        ly = np.empty_like(x)
-        t = np.empty_like(x)
-        for ox, oy, r in self._obstacles:
-            rr = r * r
-            dx = ox - x
-            dy = oy - y
-            np.multiply(dx, c, out=lx)
-            np.multiply(dy, s, out=t)
-            lx += t
-            np.multiply(dy, c, out=ly)
-            dx *= s
-            ly -= dx
-            u = lx + ly
-            u *= r2  # along ahead-left, across ahead-right
-            v = lx - ly
-            v *= r2  # along ahead-right, across ahead-left (sign irrelevant)
-            # (b, e^2) per ray, in RAYS order
-            sq_a = np.subtract(rr, ly * ly)
-            sq_lr = np.subtract(rr, lx * lx)
-            sq_al = np.subtract(rr, v * v)
-            sq_ar = np.subtract(rr, u * u)
-            for arr in (sq_a, sq_lr, sq_al, sq_ar):
-                np.sqrt(arr, out=arr)  # nan where the line misses the disk
-            for k, b, sq, sign in (
-                (0, lx, sq_a, 1),
-                (1, u, sq_al, 1),
-                (2, v, sq_ar, 1),
-                (3, ly, sq_lr, 1),
-                (4, ly, sq_lr, -1),
-            ):
-                if sign > 0:
-                    np.subtract(b, sq, out=t)
-                else:
-                    np.add(b, sq, out=t)
-                    np.negative(t, out=t)  # b = -ly for the right ray
-                t += eps
-                np.divide(1.0, t, out=t)
-                np.fmax(inv[k], t, out=inv[k])
-        np.divide(1.0, inv, out=inv)
-        inv -= eps
-        np.maximum(inv, 0, out=inv)
-        np.fmin(out, inv, out=out)
+    @property
+    def _seen(self) -> np.ndarray:
+        """(n,) bool: the nearest patch with food is in sight (some food left in
+        the arena, within ``sight_range``)."""
+        return self._flags[2]
 
     def _agent_senses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """From one neighbour grid: the nearest other agent within sight (index, or
@@ -868,7 +726,7 @@ class ForagingWorld:
             c = np.cos(self._h)
             s = np.sin(self._h)
         else:  # the observation pass's, of the same headings
-            c, s = self._cos, self._sin
+            c, s = self._cs
         if out is None:
             dist = np.empty(n, dtype=np.float32)
             ang = np.empty(n, dtype=np.float32)
@@ -903,62 +761,36 @@ class ForagingWorld:
         the station this tick. No agent ever terminates; all truncate together when
         ``t`` reaches ``max_cycles`` (stepping on is allowed and keeps them truncated).
         """
-        self._require_reset()
-        a = self._check_actions(actions)
+        if self._layout is None:
+            self._require_reset()
+        n = len(self._h)
+        a = actions
+        if not (type(a) is np.ndarray and a.dtype is _INTP and a.shape == (n,)):
+            a = self._check_actions(actions)
         if self._stale:
             self._observe()  # refresh the caches the step reads
+        k = _kernels or _load_kernels()
         cfg = self._config
-        n = cfg.n_agents
-        x, y = self._pos
-        # rotate
-        h = self._h
-        h += self._turn_table.take(a)
-        h -= (h >= PI32) * _TWO_PI32
-        h += (h < -PI32) * _TWO_PI32
-        _clip(h, -PI32, _BELOW_PI32)
-        # move forward (headings of movers did not change: cached cos/sin apply)
-        mv = self._move_table.take(a)
-        size = np.float32(cfg.arena_size)
-        nx = self._cos * mv
-        nx += x
-        _clip(nx, np.float32(0), size)
-        ny = self._sin * mv
-        ny += y
-        _clip(ny, np.float32(0), size)
-        if self._n_obstacles:
-            blocked = np.zeros(n, dtype=bool)
-            d = np.empty(n, dtype=np.float32)
-            t = np.empty(n, dtype=np.float32)
-            for ox, oy, r in self._obstacles:
-                np.subtract(nx, ox, out=d)
-                d *= d
-                np.subtract(ny, oy, out=t)
-                t *= t
-                d += t
-                blocked |= d < r * r
-            stay = np.flatnonzero(blocked)
-            nx[stay] = x[stay]
-            ny[stay] = y[stay]
-        if cfg.agent_radius > 0:
-            self._resolve_bodies(x, y, nx, ny)
-        x[:] = nx
-        y[:] = ny
-        # load: the patch under the agent, if it has food and the agent has room
-        stored = self._stored
-        loaders = np.flatnonzero(
-            (a == LOAD_FOOD) & self._under & (stored < cfg.capacity)
-        )
-        if loaders.size:
-            self._load(loaders)
-        # unload inside the station (most ticks nobody does: nothing to count)
-        unload = (a == UNLOAD_FOOD) & self._inside
-        if unload.any():
-            unloaded = stored * unload
-            stored -= unloaded
-            self._add_deposits(unloaded)
-            rewards = unloaded.astype(np.float32)
-        else:
-            rewards = np.zeros(n, dtype=np.float32)
+        rewards = np.empty(n, dtype=np.float32)
+        prop = np.empty((2, n), dtype=np.float32) if self._bodies else _NO_PROP
+        amounts = self._amounts
+        if amounts.ndim != 1:
+            amounts = amounts.reshape(-1)
+        # rotate, move (obstacles block), load unless contested, unload: compiled
+        done = k.step(a, self._pos, prop, self._h, self._cs, self._stored,
+                      self._flags, self._near, self._arena, amounts, self._deposited,
+                      self._obstacles, self._prm, cfg.capacity, rewards)
+        if done < 0:  # nothing changed
+            i = -1 - done
+            raise ValueError(invalid_action_message(agent_id(i), a[i]))
+        if self._bodies:  # the proposed moves, then no two bodies overlap
+            x, y = self._pos
+            self._resolve_bodies(x, y, prop[0], prop[1])
+            self._pos[:] = prop
+        if done == 1:  # a patch has fewer units than loaders: random priorities
+            self._load(np.flatnonzero(
+                (a == LOAD_FOOD) & self._under & (self._stored < cfg.capacity)
+            ))
         # regrowth
         if cfg.regrowth > 0:
             self._regrow_acc += cfg.regrowth
@@ -969,7 +801,9 @@ class ForagingWorld:
         self._t += 1
         obs = self._observe()
         terminations = np.zeros(n, dtype=bool)
-        truncations = np.full(n, self._t >= cfg.max_cycles, dtype=bool)
+        truncations = np.zeros(n, dtype=bool)
+        if self._t >= cfg.max_cycles:
+            truncations[:] = True
         return obs, rewards, terminations, truncations
 
     def _resolve_bodies(
@@ -1017,10 +851,6 @@ class ForagingWorld:
         if not ok:
             x[:] = x0
             y[:] = y0
-
-    def _add_deposits(self, unloaded: np.ndarray) -> None:
-        """Count the units unloaded this tick (per agent) into the ledger."""
-        self._deposited += int(unloaded.sum(dtype=np.int64))
 
     def _load(self, loaders: np.ndarray) -> None:
         """Grant one unit to each loader; where a patch has fewer units than loaders,
@@ -1134,21 +964,10 @@ def _target(
 
 def _clip(a: np.ndarray, lo: np.floating, hi: np.floating) -> None:
     """``np.clip(a, lo, hi, out=a)`` as two ufunc calls (``np.clip``'s Python
-    wrapper costs more than both on small arrays). The bound goes first into
-    ``maximum``: -0.0 clipped at 0 gives +0.0 then, as ``np.clip`` does; NaN
-    stays NaN (``tests/test_speed_paths.py`` checks the bits)."""
+    wrapper costs more than both on small arrays): the bound goes first into
+    ``maximum``, which returns its second operand on ties, so -0.0 clipped at 0
+    stays -0.0, as with ``np.clip``; NaN stays NaN (``tests/test_speed_paths.py``
+    checks the bits). The step's rule (``_world_kernels``' ``_min(_max(lo, a),
+    hi)``, checked against this in ``tests/test_world_kernels.py``)."""
     np.maximum(lo, a, out=a)
     np.minimum(a, hi, out=a)
-
-
-def _nearest(d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each column's minimum of ``d2`` (k, n), k <= 8, and the first row holding it
-    (as a loop keeping the earlier row on ties would): ``argmin`` along the short
-    axis costs several times more than these four passes."""
-    best = d2.min(axis=0)
-    at = np.equal(d2, best).view(np.uint8)
-    at *= _ROW_BITS[: len(d2)]
-    return best, _LOW_BIT.take(np.bitwise_or.reduce(at, axis=0))
-
-
-_ROW_BITS = (1 << np.arange(8, dtype=np.uint8))[:, None]
