@@ -19,11 +19,19 @@ see ``_GATHER_SHARE``) and no masked writes (blends instead). The semantics are 
 those of :mod:`hfa_marl.runtime`, and so are the random draws (:mod:`hfa_marl.rng`:
 counter-based, so computing a row that is not at a node changes nothing), so both give
 the same actions tick for tick.
+
+When every node has a bit table (and no hand-written transition), the whole tick is
+instead one compiled call (:mod:`hfa_marl._walk_kernels`, numba, imported on first
+use) over the same tables, by blocks of agents: the same work node by node, fused,
+in cache, with no per-call cost (a handful of agents paid numpy's per call, many
+paid passes over whole arrays). The state arrays of all nodes are then rows of one
+table (``self.state[j]`` and ``self.done[j]`` stay the per-node arrays, views of
+it), which the call reads and writes in place. The numpy passes above remain for the
+other hierarchies (a node that walks a forest, hand-written transitions).
 """
 
 from __future__ import annotations
 
-import bisect
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -48,7 +56,7 @@ from hfa_marl.model import (
     Transition,
     Tree,
 )
-from hfa_marl.rng import DRAWS_PER_TICK, uniform, uniforms
+from hfa_marl.rng import DRAWS_PER_TICK, uniforms
 
 _IDLE, _DONE, _ATOMIC, _HFA = 0, 1, 2, 3
 
@@ -198,9 +206,14 @@ def _forest(trans: Sequence[Step]) -> Forest:
     )
 
 
-#: Up to this many agents, a tick runs agent by agent in plain Python over the
-#: same tables (numpy's cost per call is what counts for a handful of rows).
-_SCALAR = 32
+#: Up to this many agents (any number, unless a test lowers it), a tick is one
+#: compiled call over the nodes' bit tables (:mod:`hfa_marl._walk_kernels`) when
+#: every node has one and no hand-written transition. Measured against the numpy
+#: paths below with the learned forage (column-major float32 rows, interleaved,
+#: 2 shared cores): 8 us a tick at 10 agents against 95 (and 37 in the plain
+#: Python walk it replaces), 4x numpy at 1,000, 1.5x at 10,000, 1.2x at 100,000
+#: (rows-first: 1.4x at 10,000, even at 100,000).
+_SCALAR = 1 << 62
 #: Up to this many agents, a node's tests run as one matrix operation.
 _SMALL = 256
 #: Up to this many agents, a node's tests on one column run as one binary search
@@ -536,6 +549,98 @@ def _blend(dst: np.ndarray, src: np.ndarray, where: np.ndarray) -> None:
     dst += d
 
 
+_kernels = None
+
+
+def _walk():
+    """The compiled tick (:mod:`hfa_marl._walk_kernels`), loaded (and numba
+    imported) on first use."""
+    global _kernels
+    if _kernels is None:
+        from hfa_marl import _walk_kernels
+
+        _kernels = _walk_kernels
+    return _kernels
+
+
+#: Placeholders for the compiled tick's absent arguments (no extra columns, no
+#: angles, all rows, no forced root): never read.
+_NO_COLUMNS = np.zeros((0, 0))
+_NO_ROWS = np.zeros(0, dtype=np.intp)
+
+
+def _numbers(a: np.ndarray) -> np.ndarray | None:
+    """``a`` as the compiled tick reads it: float32 and float64 as they are, other
+    numbers and booleans as float64 (as the numpy paths compare them: exactly
+    below 2**53), None for anything else."""
+    if a.ndim != 2:
+        return None
+    if a.dtype == np.float32 or a.dtype == np.float64:
+        return a
+    if a.dtype.kind in "biuf":
+        return a.astype(np.float64)
+    return None
+
+
+def _walk_plan(nodes: Sequence[CompiledNode]) -> tuple:
+    """Every node's tables packed into ``(itab, ftab, angles, top)`` for
+    :func:`hfa_marl._walk_kernels.tick` (its docstring has the layout). An
+    agent's tests read its slots: 0 the child's done flag, then every world
+    column some test reads as it is, then the wrapped copies of the columns
+    read as angles (``angles``: those columns, in order; ``top`` the largest)."""
+    from hfa_marl import _walk_kernels as k
+
+    plain: list[int] = []
+    angles: list[int] = []
+    for nd in nodes:
+        for t in nd.bits.tests:
+            s = t.read.source
+            if s >= 0:
+                seen = angles if t.read.toroidal else plain
+                if s not in seen:
+                    seen.append(s)
+    pre = k.PREAMBLE
+    head = np.zeros(pre + len(nodes) * k.HEADER, dtype=np.int64)
+    ints: list[np.ndarray] = [head]
+    floats: list[np.ndarray] = [np.zeros(0)]
+    at = [len(head), 0]
+
+    def put(a, dtype, into: list, which: int) -> int:
+        a = np.asarray(a, dtype=dtype).reshape(-1)
+        into.append(a)
+        at[which] += len(a)
+        return at[which] - len(a)
+
+    head[k.G_NCOLS] = len(plain)
+    head[k.G_COLS] = put(plain, np.int64, ints, 0)
+    head[k.G_ORDER] = put(sorted(range(len(nodes)), key=lambda j: nodes[j].depth),
+                          np.int64, ints, 0)
+    for nd in nodes:
+        b, f = nd.bits, nd.forest
+        slots = [0 if t.read.source < 0 else
+                 1 + len(plain) + angles.index(t.read.source) if t.read.toroidal
+                 else 1 + plain.index(t.read.source) for t in b.tests]
+        h = head[pre + nd.id * k.HEADER:pre + (nd.id + 1) * k.HEADER]
+        h[k.H_NTESTS] = len(b.tests)
+        h[k.H_SLOT] = put(slots, np.int64, ints, 0)
+        h[k.H_LOHI] = put([v for t in b.tests for v in (t.lo, t.hi)], np.float64,
+                          floats, 1)
+        h[k.H_NEXT] = put(b.next_state, np.int64, ints, 0)
+        h[k.H_IMPURE] = -1 if b.impure is None else put(b.impure, np.int64, ints, 0)
+        h[k.H_LEAF] = put(b.leaf, np.int64, ints, 0)
+        h[k.H_CDF] = put(f.cdf, np.float64, floats, 1)
+        h[k.H_CLS] = put(f.cls_state, np.int64, ints, 0)
+        h[k.H_NCLS] = f.cdf.shape[1]
+        h[k.H_CHILD] = put([-1 if c is None else c.id for c in nd.child], np.int64,
+                           ints, 0)
+        h[k.H_ACTION] = put(nd.action, np.int64, ints, 0)
+        h[k.H_DONE] = nd.done_state
+        h[k.H_DEPTH] = nd.depth
+        h[k.H_NSTATES] = len(nd.kind)
+    return (np.concatenate(ints), np.concatenate(floats),
+            np.array(angles, dtype=np.intp), max(angles, default=-1))
+
+
 class VectorRuntime:
     """Runtime state of one behavior over ``n`` agents, advanced all at once."""
 
@@ -568,8 +673,15 @@ class VectorRuntime:
         """Start every agent over; ``keys`` are their random stream keys."""
         self.keys = np.asarray(keys, dtype=np.uint64).copy()
         self.n = len(self.keys)
-        self.state = [np.zeros(self.n, dtype=nd.state_dtype) for nd in self.nodes]
-        self.done = [np.zeros(self.n, dtype=bool) for _ in self.nodes]
+        dtypes = {nd.state_dtype for nd in self.nodes}
+        if len(dtypes) == 1:  # one table, a row a node: the compiled tick's form
+            self._state2d = np.zeros((len(self.nodes), self.n), dtype=dtypes.pop())
+            self.state = list(self._state2d)
+        else:
+            self._state2d = None
+            self.state = [np.zeros(self.n, dtype=nd.state_dtype) for nd in self.nodes]
+        self._done2d = np.zeros((len(self.nodes), self.n), dtype=bool)
+        self.done = list(self._done2d)
         self.ticks = np.zeros(self.n, dtype=np.uint64)
         self._all = np.arange(self.n)
         small = all(len(nd.action) == 0 or (-128 <= min(nd.action) and
@@ -577,6 +689,7 @@ class VectorRuntime:
         self._actions = np.zeros(self.n, dtype=np.int8 if small else np.int64)
         self._bases: dict[tuple[int, int], np.ndarray] = {}
         self._plans: dict[int, tuple] = {}
+        self._walk_tables: tuple | None = None  # (the root's Bits, _walk_plan)
 
     def step(
         self,
@@ -599,19 +712,13 @@ class VectorRuntime:
         (else they are joined here)."""
         if type(obs) is not np.ndarray:
             obs = np.asarray(obs)
-        cols: dict = {}  # the tick's columns, read once (see _column)
         width = obs.shape[1] if obs.ndim == 2 else -1
         if extra is not None:
             extra = np.asarray(extra)
             if extra.ndim != 2 or width < 0 or len(extra) != len(obs):
                 raise ValueError(f"extra columns must be one row per agent, got "
                                  f"{extra.shape} beside {obs.shape}")
-            if self.takes_extra(obs):
-                cols["extra"] = (width, extra)
-                width += extra.shape[1]
-            else:
-                obs = np.concatenate([obs, extra], axis=1)
-                width = obs.shape[1]
+            width += extra.shape[1]
         if width != len(self.columns) or obs.shape[0] != self.n:
             raise ValueError(
                 f"observations must have shape ({self.n}, {len(self.columns)}), "
@@ -627,11 +734,19 @@ class VectorRuntime:
             if forced.size and (forced.min() < 0 or forced.max() >= k):
                 raise ValueError(f"root_next must be state indices of "
                                  f"{self.root.hfa.name}; got {forced.tolist()[:5]}")
-        ticks = self.ticks
-        if idx is None and forced is None and n <= _SCALAR:
-            plan = self._scalar_plan()
+        if n <= _SCALAR:
+            plan = self._walk_plan()
             if plan is not None:
-                return self._scalar_step(plan, obs)
+                got = self._walk_step(plan, obs, extra, idx, forced)
+                if got is not None:
+                    return got
+        cols: dict = {}  # the tick's columns, read once (see _column)
+        if extra is not None:
+            if self._numpy_takes_extra(obs):
+                cols["extra"] = (obs.shape[1], extra)
+            else:
+                obs = np.concatenate([obs, extra], axis=1)
+        ticks = self.ticks
         # Every node works on all rows at once; ``active`` (None: every row) says
         # which rows are at the node: no gathers by index, no per-state groups.
         if idx is None:
@@ -660,129 +775,99 @@ class VectorRuntime:
         return actions[idx].astype(np.int64)
 
     def takes_extra(self, obs: np.ndarray) -> bool:
-        """Whether :meth:`step` reads ``extra`` columns where they are: every
-        column read goes through :meth:`_column` (many agents, column-major
-        observations, every node a bit table, no hand-written functions)."""
+        """Whether :meth:`step` reads ``extra`` columns where they are (else it
+        joins them to ``obs`` first): in the compiled tick (every node a bit
+        table, numbers), or when every column read goes
+        through :meth:`_column` (many agents, column-major observations, every
+        node a bit table, no hand-written functions)."""
+        if (self.n <= _SCALAR and obs.ndim == 2 and obs.dtype.kind in "fbiu"
+                and self._walk_plan() is not None):
+            return True
+        return self._numpy_takes_extra(obs)
+
+    def _numpy_takes_extra(self, obs: np.ndarray) -> bool:
+        """:meth:`takes_extra` for the numpy paths."""
         if self.n <= _SMALL or obs.ndim != 2 or not obs.flags.f_contiguous:
             return False
-        key = tuple(id(nd.bits) for nd in self.nodes)
+        bits = tuple(nd.bits for nd in self.nodes)
         got = self._plans.get("extra")
-        if got is None or got[0] != key:
+        if got is None or len(got[0]) != len(bits) or any(
+                a is not b for a, b in zip(got[0], bits, strict=True)):
             ok = all(nd.bits is not None and not nd.functions for nd in self.nodes)
-            got = self._plans["extra"] = (key, ok)
+            got = self._plans["extra"] = (bits, ok)
         return got[1]
 
-    # -- a handful of agents: the same tables, one agent at a time -----------------
+    # -- the compiled tick: every node's tables, one call ---------------------------
 
-    def _scalar_plan(self) -> tuple[list[tuple], list[int]] | None:
-        """Per node, the tables of :class:`Bits` as Python lists (None: some node
-        has no table or a hand-written transition; then numpy does it)."""
-        key = tuple(id(nd.bits) for nd in self.nodes)
-        plan = self._plans.get("scalar")
-        if plan is not None and plan[0] == key:
-            return plan[1]
-        if all(nd.bits is not None and not nd.bits.tests and nd.bits.impure is None
-               for nd in self.nodes):
-            # nothing to test or draw (a coordinator's constant commands): a few
-            # numpy calls a node cost less than any per-agent loop
-            self._plans["scalar"] = (key, None)
+    def _walk_plan(self) -> tuple | None:
+        """The tables of every node's :class:`Bits` packed for
+        :func:`hfa_marl._walk_kernels.tick` (None: some node has no table or a
+        hand-written transition, or the nodes' states differ in width; then
+        numpy does the tick)."""
+        got = self._walk_tables  # only retarget changes a table, the root's
+        if got is not None and got[0] is self.root.bits:
+            return got[1]
+        plan = None
+        if self._state2d is not None and all(
+                nd.bits is not None and not nd.functions for nd in self.nodes):
+            plan = _walk_plan(self.nodes)
+        self._walk_tables = (self.root.bits, plan)
+        return plan
+
+    def _walk_step(self, plan: tuple, obs: np.ndarray, extra: np.ndarray | None,
+                   idx: np.ndarray | None, forced: np.ndarray | None
+                   ) -> np.ndarray | None:
+        """:meth:`step` as one compiled call (None: not for these arguments:
+        observations that are not numbers, an ``idx`` that is not a 1-d array of
+        rows; then numpy does the tick, and says what is wrong)."""
+        itab, ftab, angles, top = plan
+        n = self.n
+        obs = _numbers(obs)
+        if obs is None:
             return None
-        nodes = []
-        # the columns read as angles, wrapped once a tick for all agents (numpy's
-        # wrap gives wrap_angle's bits); a test reads its wrapped copy, appended
-        # to the agent's row after the world's columns
-        angles: list[int] = []
-        width = len(self.columns)
-        for nd in self.nodes:
-            b = nd.bits
-            if b is None or nd.functions:
-                self._plans["scalar"] = (key, None)
+        if extra is None:
+            extra = _NO_COLUMNS
+        else:
+            extra = _numbers(extra)
+            if extra is None:
                 return None
-            f = nd.forest
-            tests = []
-            for t in b.tests:
-                src = t.read.source
-                if t.read.toroidal and src >= 0:
-                    if src not in angles:
-                        angles.append(src)
-                    src = width + angles.index(src)
-                tests.append((src, t.lo, t.hi))
-            tests = tuple(tests)
-            nodes.append((
-                tests,
-                b.next_state.tolist(),
-                None if b.impure is None else b.impure.tolist(),
-                b.leaf.tolist(),
-                f.cdf.tolist(),
-                f.cls_state.tolist(),
-                [-1 if c is None else c.id for c in nd.child],
-                nd.action,
-                nd.done_state,
-                nd.depth,
-            ))
-        self._plans["scalar"] = (key, (nodes, angles))
-        return nodes, angles
-
-    def _scalar_step(self, plan: tuple[list[tuple], list[int]], obs: np.ndarray
-                     ) -> np.ndarray:
-        """:meth:`step` for all agents, agent by agent: the tick of
-        :mod:`hfa_marl.runtime` over the compiled tables (same bits, same draws)."""
-        plan, angles = plan
-        rows = obs.tolist()
-        if angles:  # NaN and inf wrap to NaN: no test holds, as the reference's
-            wrapped = wrap_angles(obs[:, angles].astype(np.float64)).tolist()
-            rows = [r + w for r, w in zip(rows, wrapped, strict=True)]
-        st = [a.tolist() for a in self.state]
-        dn = [a.tolist() for a in self.done]
-        ticks = self.ticks.tolist()
-        keys = self.keys.tolist()
-        stochastic = self.stochastic
-
-        def decide(j: int, i: int, row: list) -> None:
-            (tests, nxt_t, imp_t, leaf_t, cdf, cls, child, _, _, depth) = plan[j]
-            s = st[j][i]
-            c = child[s]
-            d = 0.0
-            if c >= 0:
-                decide(c, i, row)
-                d = 1.0 if dn[c][i] else 0.0
-            code = s
-            for src, lo, hi in tests:
-                x = d if src < 0 else row[src]
-                code = code + code + (1 if lo <= x < hi else 0)
-            nxt = nxt_t[code]
-            if stochastic and imp_t is not None and imp_t[code]:
-                leaf = leaf_t[code]
-                u = uniform(keys[i], ticks[i] * DRAWS_PER_TICK + depth)
-                k = bisect.bisect_right(cdf[leaf], u)
-                nxt = cls[leaf][min(k, len(cls[leaf]) - 1)]
-            if nxt != s:
-                c = child[nxt]
-                if c >= 0:
-                    st[c][i] = 0
-                    dn[c][i] = False
-            st[j][i] = nxt
-
-        def perform(j: int, i: int) -> int:
-            while True:
-                _, _, _, _, _, _, child, action, done_state, _ = plan[j]
-                s = st[j][i]
-                c = child[s]
-                if c < 0:
-                    if s == done_state:
-                        dn[j][i] = True
-                    return action[s]
-                j = c
-
-        for i, row in enumerate(rows):
-            if ticks[i]:
-                decide(0, i, row)
-        out = np.array([perform(0, i) for i in range(len(rows))], dtype=np.int64)
-        for a, v in zip(self.state, st, strict=True):
-            a[:] = v
-        for a, v in zip(self.done, dn, strict=True):
-            a[:] = v
-        self.ticks += np.uint64(1)
+        if not len(angles):
+            ang = _NO_COLUMNS
+        else:
+            width = obs.shape[1]
+            if n <= _SMALL and top < width:
+                # one wrap for all: numpy's cost per call is what counts here
+                ang = wrap_angles(obs.take(angles, axis=1).astype(np.float64).T)
+            elif not obs.flags.f_contiguous and top < width:
+                # a rows-first table: its angle columns in one pass and one
+                # wrap (a strided pass per column reads the whole table each
+                # time); the wrap is elementwise: the same bits
+                ang = wrap_column(obs.take(angles, axis=1)).T
+            else:
+                ang = np.empty((len(angles), n))
+                for j, c in enumerate(angles.tolist()):
+                    ang[j] = wrap_column(obs[:, c] if c < width
+                                         else extra[:, c - width])
+        k = _walk()
+        flags = k.STOCHASTIC if self.stochastic else 0
+        if idx is None:
+            m, idx = n, _NO_ROWS
+            flags |= k.ALL_ROWS
+        else:
+            idx = np.asarray(idx)
+            if idx.ndim != 1 or idx.dtype.kind not in "iu":
+                return None
+            idx = np.ascontiguousarray(idx, dtype=np.intp)
+            m = len(idx)
+        if forced is None:
+            forced = _NO_ROWS
+        else:
+            forced = np.ascontiguousarray(forced, dtype=np.intp)
+            flags |= k.FORCED
+        out = np.empty(m, dtype=np.int64)
+        if not k.tick(obs, extra, ang, idx, forced, self._state2d, self._done2d,
+                      self.ticks, self.keys, itab, ftab, flags, out):
+            return None
         return out
 
     def retarget(self, hfa: HFA) -> None:
@@ -807,6 +892,7 @@ class VectorRuntime:
             steps.append(_step(t, root.hfa, root.cols))
         root.trans = steps
         root.finish()
+        self._walk_tables = None
 
     # -- one node ----------------------------------------------------------------
     # A node works on every row; ``active`` (a bool mask, None for every row) marks
