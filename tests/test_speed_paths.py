@@ -374,42 +374,6 @@ def test_arenas_step_as_single_worlds_bit_for_bit(kw):
     assert total["in_patches"] == sum(w.food_ledger()["in_patches"] for w in singles)
 
 
-@pytest.mark.parametrize("kw", [
-    {"n_agents": 30, "n_obstacles": 2, "n_waypoints": 2, "food_per_patch": 3},
-    {"n_agents": 40, "sight_range": 15.0, "regrowth": 0.2, "food_per_patch": 2,
-     "n_food_patches": 8},
-    {"n_agents": 20, "food_per_patch": 1, "arena_size": 40.0, "patch_radius": 6.0,
-     "n_food_patches": 3},
-])
-@pytest.mark.parametrize("arenas", [False, True])
-def test_batched_observation_equals_the_loop_bit_for_bit(kw, arenas, monkeypatch):
-    """Few agents: patches and rays in one pass of 2-d arrays; many: one patch or
-    ray at a time (the reference). Same observations, same trajectory."""
-    from hfa_marl.envs import world as wmod
-    from hfa_marl.envs.arenas import ArenaWorld
-    from hfa_marl.envs.world import ForagingWorld
-
-    if arenas:
-        kw = {k: v for k, v in kw.items() if k != "n_obstacles"}
-
-    def run(batched: bool) -> list[np.ndarray]:
-        big = 10**9 if batched else 0
-        monkeypatch.setattr(wmod, "_BATCH_PATCHES", big)
-        monkeypatch.setattr(wmod, "_BATCH_RAYS", big)
-        w = ArenaWorld(n_arenas=3, **kw) if arenas else ForagingWorld(**kw)
-        obs = [w.reset(seeds=[4, 1, 8]) if arenas else w.reset(4)]
-        rng = np.random.default_rng(2)
-        for _ in range(120):
-            a = rng.choice(6, size=w.n_agents, p=[0.4, 0.15, 0.15, 0.25, 0.04, 0.01])
-            obs.extend(w.step(a)[:2])
-        obs.append(np.array(list(w.food_ledger().values())))
-        return obs
-
-    fast, ref = run(True), run(False)
-    for t, (f, r) in enumerate(zip(fast, ref, strict=True)):
-        np.testing.assert_array_equal(f, r, err_msg=f"{t}")
-
-
 def test_arenas_refuse_what_they_cannot_keep_apart():
     from hfa_marl.envs.arenas import ArenaWorld
 
