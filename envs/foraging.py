@@ -39,6 +39,8 @@ __all__ = ["ForagingEnv", "UnknownAgentError"]
 
 _N_ACTIONS = len(ACTIONS)
 _PREFIX = "agent_"
+#: Up to this many agents, a tick's reward dict is made in one zip (see step).
+_FEW = 64
 
 #: Exact types of action values the fast path of ``step`` converts without looking
 #: at each value; anything else goes through :func:`_is_action` one by one.
@@ -387,9 +389,10 @@ class ForagingEnv(ParallelEnv):
         # the world's column-major array (a row's values are strided): turning it
         # rows-first cost a full copy a tick, and the group reads it column-wise
         obs_d = ArrayDict.of(agents, list(obs), obs, self)
-        # rewards are mostly zero: copy a zero template, then set the few others
-        paid = np.flatnonzero(rewards)
-        if 8 * paid.size > len(agents):
+        # rewards are mostly zero: for many agents, copy a zero template, then set
+        # the few others (a few agents: one zip costs less than finding them)
+        paid = None if len(agents) <= _FEW else np.flatnonzero(rewards)
+        if paid is None or 8 * paid.size > len(agents):
             rew_d = dict(zip(agents, rewards.tolist(), strict=True))
         else:
             rew_d = self._all_zero.copy()
