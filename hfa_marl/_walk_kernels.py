@@ -19,10 +19,14 @@ state from the table, an impure leaf's from a SplitMix64 draw (:mod:`hfa_marl.rn
 in uint64 arithmetic: the same bits) against the leaf's cumulative class shares
 (``bisect_right`` of a sorted row is the count of its values ``<= u``), entering a
 different child HFA resetting that child; then the action down each agent's path, a
-done state raising its node's flag. Angles are wrapped by the caller (numpy's wrap);
-only comparisons, conversions to float64 and integer arithmetic are compiled here
-(fastmath off): the decisions are bit for bit the reference's
-(``tests/test_walk_kernels.py``).
+done state raising its node's flag. A column is read (converted to float64) for a
+block of agents the first time a node some agent of the block is at tests it, and
+an angle column is wrapped into [0, 2pi) then, value by value, by :func:`wrap`:
+``wrap_angles``' arithmetic (:mod:`hfa_marl.angles`) in float64, division, floor,
+product, difference and the same two corrections in the same order, each an exact
+IEEE 754 operation in LLVM as in numpy (fastmath off), so the same bits. Only those,
+comparisons, conversions to float64 and integer arithmetic are compiled here: the
+decisions are bit for bit the reference's (``tests/test_walk_kernels.py``).
 """
 
 from __future__ import annotations
@@ -30,17 +34,19 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from hfa_marl.angles import TWO_PI
 from hfa_marl.rng import DRAWS_PER_TICK
 
 _jit = nb.njit(cache=True, nogil=True)
 
-#: the preamble of ``itab``. A test reads slot 0 (its node's child's done flag),
-#: a slot ``1..`` (the world columns some test reads, in this list's order), or
-#: one past those (the wrapped angles, ``ang``'s rows in order)
-G_NCOLS = 0  # number of world columns read
-G_COLS = 1  # itab offset of their sources
-G_ORDER = 2  # itab offset of the node ids by depth, the root first
-PREAMBLE = 3
+#: the preamble of ``itab``. A test reads slot 0 (its node's child's done flag)
+#: or a slot ``1..``: a world column some test reads, as a number or (its wrap
+#: flag 1) as an angle (the same column read both ways is two slots)
+G_NCOLS = 0  # number of slots past 0
+G_COLS = 1  # itab offset of their columns (>= the observation's width: extra's)
+G_WRAP = 2  # itab offset of their wrap flags (1: an angle, wrapped)
+G_ORDER = 3  # itab offset of the node ids by depth, the root first
+PREAMBLE = 4
 #: header fields of node ``j``, at ``itab[PREAMBLE + j * HEADER:]``
 H_NTESTS = 0  # number of tests
 H_SLOT = 1  # itab offset of each test's slot
@@ -56,7 +62,9 @@ H_ACTION = 10  # itab offset of action[state]
 H_DONE = 11  # the done state (-1: none)
 H_DEPTH = 12  # depth (the draw's counter offset)
 H_NSTATES = 13  # number of states
-HEADER = 14
+H_NREAD = 14  # number of distinct slots past 0 its tests read
+H_READ = 15  # itab offset of those slots
+HEADER = 16
 
 #: ``flags`` bits of :func:`tick`
 ALL_ROWS = 1
@@ -85,35 +93,58 @@ def uniform(key, counter):  # pragma: no cover - compiled
     return np.float64(z >> _S11) * _SCALE
 
 
+@_jit
+def wrap(a):  # pragma: no cover - compiled
+    """:func:`hfa_marl.angles.wrap_angles` of one float64, its operations in its
+    order: ``a - floor(a / 2pi) * 2pi``, 2pi added below 0 (then 0 if still below),
+    0 at 2pi or above; NaN and infinities give NaN. Written as selects, so that a
+    loop of it is vector code."""
+    q = np.floor(a / TWO_PI)
+    q = q * TWO_PI
+    out = a - q
+    out = out + TWO_PI if out < 0.0 else out
+    out = 0.0 if out < 0.0 else out
+    return 0.0 if out >= TWO_PI else out
+
+
+@_jit
+def wrap_into(a, out):  # pragma: no cover - compiled
+    """``out[:] = wrap(a[:])`` (float64 arrays), as the tick wraps a block of an
+    angle column (the tests hold it to ``wrap_angles``)."""
+    for i in range(a.shape[0]):
+        out[i] = wrap(a[i])
+
+
 #: agents decided together: a block's per-node arrays stay in the first cache
 BLOCK = 512
 
 
 @_jit
-def tick(obs, extra, ang, idx, forced, state, done, ticks, keys, itab, ftab, flags,
+def tick(obs, extra, idx, forced, state, done, ticks, keys, itab, ftab, flags,
          out):  # pragma: no cover - compiled
     """One tick of the agents ``idx`` (``flags & ALL_ROWS``: of every agent, in
     order), their actions into ``out`` (one per entry of ``idx``, or per agent).
 
-    ``obs`` (n, w) and ``extra`` (n, more) are the world's columns (a source
-    ``>= w`` reads ``extra``); ``ang`` (a, n) the wrapped angle columns, one
-    row each. ``state``/``done``: (nodes, n), written in place, and so is
-    ``ticks``. ``forced`` (``flags & FORCED``): the root's next state per entry
-    of ``idx`` (per agent), replacing its transitions. Impure leaves draw if
-    ``flags & STOCHASTIC``, else take their plurality class (the table's). An
-    agent listed twice in ``idx`` ticks once (the last entry's ``forced``), as
-    the numpy path's fancy-index writes do. False (and nothing done) when an
-    entry of ``idx`` is not a row.
+    ``obs`` (n, w) and ``extra`` (n, more) are the world's columns (a column
+    ``>= w`` reads ``extra``), angles as they are (any range). ``state``/``done``:
+    (nodes, n), written in place, and so is ``ticks``. ``forced``
+    (``flags & FORCED``): the root's next state per entry of ``idx`` (per agent),
+    replacing its transitions. Impure leaves draw if ``flags & STOCHASTIC``, else
+    take their plurality class (the table's). An agent listed twice in ``idx``
+    ticks once (the last entry's ``forced``), as the numpy path's fancy-index
+    writes do. False (and nothing done) when an entry of ``idx`` is not a row.
 
     Agents go by blocks of ``BLOCK``, and a block node by node, as the numpy
     path goes over all rows (each loop below is over the agents of a block, so
     the compiler makes it vector code): which agents are at each node (the root
     first), then each node's decision, deepest first (a child's before its
-    parent reads the child's done flag and may reset it): the code of every
-    agent of the block (its state's bits, then a bit per test), the table's
-    next state, a draw for the agents at the node whose leaf is impure, the
-    entered children reset, the new state for the agents at the node. Then
-    each agent performs down its new path.
+    parent reads the child's done flag and may reset it), for a node some agent
+    of the block is at: the slots its tests read that no node of the block read
+    yet (a column as float64, an angle column then wrapped, :func:`wrap`), the
+    code of every agent of the block (its state's bits, then a bit per test),
+    the table's next state, a draw for the agents at the node whose leaf is
+    impure, the entered children reset, the new state for the agents at the
+    node. Then each agent performs down its new path.
 
     Indices are made unsigned (np.uint64) where they are used: numba then skips
     the wrap-around of negative indices, which keeps loops from being vector
@@ -126,6 +157,7 @@ def tick(obs, extra, ang, idx, forced, state, done, ticks, keys, itab, ftab, fla
     width = obs.shape[1]
     n_cols = itab[G_NCOLS]
     cols0 = itab[G_COLS]
+    wrap0 = itab[G_WRAP]
     order0 = itab[G_ORDER]
     # who performs, and where its forced state is: the last entry of idx
     m = n if all_rows else idx.shape[0]
@@ -141,37 +173,16 @@ def tick(obs, extra, ang, idx, forced, state, done, ticks, keys, itab, ftab, fla
     at = np.zeros((n_nodes, BLOCK), np.bool_)
     code = np.empty(BLOCK, np.int64)
     nxt = np.empty(BLOCK, np.int64)
-    n_ang = ang.shape[0]
-    xb = np.empty((1 + n_cols + n_ang, BLOCK), np.float64)
+    # the block's slots (row 0 the done flag, set node by node), each read when
+    # a node first needs it (``ready``)
+    xb = np.empty((1 + n_cols, BLOCK), np.float64)
+    ready = np.zeros(1 + n_cols, np.bool_)
     by_columns = obs.strides[0] < obs.strides[1]
     for b0 in range(0, n, BLOCK):
         ub0 = np.uint64(b0)
         bm = np.uint64(min(BLOCK, n - b0))
-        # -- the block's slots: the columns some test reads, one row each (row 0
-        # is the done flag, set node by node); rows of a rows-first table are
-        # read once, not once a test
-        if by_columns:  # a column at a time: vector code on column-major tables
-            for k in range(n_cols):
-                col = itab[np.uint64(cols0 + k)]
-                uk = np.uint64(1 + k)
-                if col < width:
-                    uc = np.uint64(col)
-                    for i in range(bm):
-                        xb[uk, i] = np.float64(obs[ub0 + i, uc])
-                else:
-                    uc = np.uint64(col - width)
-                    for i in range(bm):
-                        xb[uk, i] = np.float64(extra[ub0 + i, uc])
-        else:  # a row at a time: each row read once
-            for i in range(bm):
-                for k in range(n_cols):
-                    col = itab[np.uint64(cols0 + k)]
-                    xb[np.uint64(1 + k), i] = np.float64(
-                        obs[ub0 + i, np.uint64(col)]) if col < width \
-                        else np.float64(extra[ub0 + i, np.uint64(col - width)])
-        for k in range(n_ang):
-            for i in range(bm):
-                xb[np.uint64(1 + n_cols + k), i] = ang[np.uint64(k), ub0 + i]
+        for k in range(1, n_cols + 1):
+            ready[k] = False
         # -- who is at which node: the root's agents (those performing that have
         # ticked), then down the states' children
         for i in range(bm):
@@ -220,6 +231,50 @@ def tick(obs, extra, ang, idx, forced, state, done, ticks, keys, itab, ftab, fla
                         for i in range(bm):
                             if (state[uj, ub0 + i] == k) & done[uc, ub0 + i]:
                                 xb[0, i] = 1.0
+                # -- the slots this node reads first in the block
+                read0 = itab[np.uint64(h + H_READ)]
+                n_read = itab[np.uint64(h + H_NREAD)]
+                missing = False
+                for r in range(n_read):
+                    missing |= not ready[np.uint64(itab[np.uint64(read0 + r)])]
+                if missing:
+                    if by_columns:  # a column at a time: vector code
+                        for r in range(n_read):
+                            sl = itab[np.uint64(read0 + r)]
+                            us = np.uint64(sl)
+                            if ready[us]:
+                                continue
+                            col = itab[np.uint64(cols0 + sl - 1)]
+                            if col < width:
+                                uc = np.uint64(col)
+                                for i in range(bm):
+                                    xb[us, i] = np.float64(obs[ub0 + i, uc])
+                            else:
+                                uc = np.uint64(col - width)
+                                for i in range(bm):
+                                    xb[us, i] = np.float64(extra[ub0 + i, uc])
+                    else:  # a row at a time: each row of a rows-first table
+                        # read once
+                        for i in range(bm):
+                            for r in range(n_read):
+                                sl = itab[np.uint64(read0 + r)]
+                                us = np.uint64(sl)
+                                if ready[us]:
+                                    continue
+                                col = itab[np.uint64(cols0 + sl - 1)]
+                                xb[us, i] = np.float64(
+                                    obs[ub0 + i, np.uint64(col)]) if col < width \
+                                    else np.float64(
+                                        extra[ub0 + i, np.uint64(col - width)])
+                    for r in range(n_read):
+                        sl = itab[np.uint64(read0 + r)]
+                        us = np.uint64(sl)
+                        if ready[us]:
+                            continue
+                        if itab[np.uint64(wrap0 + sl - 1)] != 0:
+                            for i in range(bm):  # an angle: wrapped in place
+                                xb[us, i] = wrap(xb[us, i])
+                        ready[us] = True
                 slot0 = itab[np.uint64(h + H_SLOT)]
                 lh = itab[np.uint64(h + H_LOHI)]
                 for t in range(itab[np.uint64(h + H_NTESTS)]):

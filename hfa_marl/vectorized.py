@@ -210,9 +210,10 @@ def _forest(trans: Sequence[Step]) -> Forest:
 #: compiled call over the nodes' bit tables (:mod:`hfa_marl._walk_kernels`) when
 #: every node has one and no hand-written transition. Measured against the numpy
 #: paths below with the learned forage (column-major float32 rows, interleaved,
-#: 2 shared cores): 8 us a tick at 10 agents against 95 (and 37 in the plain
-#: Python walk it replaces), 4x numpy at 1,000, 1.5x at 10,000, 1.2x at 100,000
-#: (rows-first: 1.4x at 10,000, even at 100,000).
+#: 2 shared cores), angles wrapped in the call: 3 us a tick at 10 agents against
+#: 100 (and 37 in the plain Python walk it replaced), 7x numpy at 1,000, 2x at
+#: 10,000, 1.4x at 100,000 (rows-first: 1.5x at 10,000, even at 100,000); every
+#: agent in deposit's done state: 7x at 10, even at 10,000 and 100,000.
 _SCALAR = 1 << 62
 #: Up to this many agents, a node's tests run as one matrix operation.
 _SMALL = 256
@@ -563,8 +564,8 @@ def _walk():
     return _kernels
 
 
-#: Placeholders for the compiled tick's absent arguments (no extra columns, no
-#: angles, all rows, no forced root): never read.
+#: Placeholders for the compiled tick's absent arguments (no extra columns, all
+#: rows, no forced root): never read.
 _NO_COLUMNS = np.zeros((0, 0))
 _NO_ROWS = np.zeros(0, dtype=np.intp)
 
@@ -583,22 +584,21 @@ def _numbers(a: np.ndarray) -> np.ndarray | None:
 
 
 def _walk_plan(nodes: Sequence[CompiledNode]) -> tuple:
-    """Every node's tables packed into ``(itab, ftab, angles, top)`` for
+    """Every node's tables packed into ``(itab, ftab)`` for
     :func:`hfa_marl._walk_kernels.tick` (its docstring has the layout). An
     agent's tests read its slots: 0 the child's done flag, then every world
-    column some test reads as it is, then the wrapped copies of the columns
-    read as angles (``angles``: those columns, in order; ``top`` the largest)."""
+    column some test reads, as a number or as an angle (the tick wraps those),
+    in the order the nodes' tests first read them; each node lists the slots
+    its tests read, which the tick reads for a block when a node first needs
+    them."""
     from hfa_marl import _walk_kernels as k
 
-    plain: list[int] = []
-    angles: list[int] = []
+    reads: list[tuple[int, bool]] = []  # slot 1 + i reads reads[i]
     for nd in nodes:
         for t in nd.bits.tests:
-            s = t.read.source
-            if s >= 0:
-                seen = angles if t.read.toroidal else plain
-                if s not in seen:
-                    seen.append(s)
+            key = (t.read.source, bool(t.read.toroidal))
+            if key[0] >= 0 and key not in reads:
+                reads.append(key)
     pre = k.PREAMBLE
     head = np.zeros(pre + len(nodes) * k.HEADER, dtype=np.int64)
     ints: list[np.ndarray] = [head]
@@ -611,15 +611,16 @@ def _walk_plan(nodes: Sequence[CompiledNode]) -> tuple:
         at[which] += len(a)
         return at[which] - len(a)
 
-    head[k.G_NCOLS] = len(plain)
-    head[k.G_COLS] = put(plain, np.int64, ints, 0)
+    head[k.G_NCOLS] = len(reads)
+    head[k.G_COLS] = put([c for c, _ in reads], np.int64, ints, 0)
+    head[k.G_WRAP] = put([int(w) for _, w in reads], np.int64, ints, 0)
     head[k.G_ORDER] = put(sorted(range(len(nodes)), key=lambda j: nodes[j].depth),
                           np.int64, ints, 0)
     for nd in nodes:
         b, f = nd.bits, nd.forest
         slots = [0 if t.read.source < 0 else
-                 1 + len(plain) + angles.index(t.read.source) if t.read.toroidal
-                 else 1 + plain.index(t.read.source) for t in b.tests]
+                 1 + reads.index((t.read.source, bool(t.read.toroidal)))
+                 for t in b.tests]
         h = head[pre + nd.id * k.HEADER:pre + (nd.id + 1) * k.HEADER]
         h[k.H_NTESTS] = len(b.tests)
         h[k.H_SLOT] = put(slots, np.int64, ints, 0)
@@ -637,8 +638,10 @@ def _walk_plan(nodes: Sequence[CompiledNode]) -> tuple:
         h[k.H_DONE] = nd.done_state
         h[k.H_DEPTH] = nd.depth
         h[k.H_NSTATES] = len(nd.kind)
-    return (np.concatenate(ints), np.concatenate(floats),
-            np.array(angles, dtype=np.intp), max(angles, default=-1))
+        mine = sorted({sl for sl in slots if sl > 0})
+        h[k.H_NREAD] = len(mine)
+        h[k.H_READ] = put(mine, np.int64, ints, 0)
+    return np.concatenate(ints), np.concatenate(floats)
 
 
 class VectorRuntime:
@@ -820,7 +823,7 @@ class VectorRuntime:
         """:meth:`step` as one compiled call (None: not for these arguments:
         observations that are not numbers, an ``idx`` that is not a 1-d array of
         rows; then numpy does the tick, and says what is wrong)."""
-        itab, ftab, angles, top = plan
+        itab, ftab = plan
         n = self.n
         obs = _numbers(obs)
         if obs is None:
@@ -831,23 +834,6 @@ class VectorRuntime:
             extra = _numbers(extra)
             if extra is None:
                 return None
-        if not len(angles):
-            ang = _NO_COLUMNS
-        else:
-            width = obs.shape[1]
-            if n <= _SMALL and top < width:
-                # one wrap for all: numpy's cost per call is what counts here
-                ang = wrap_angles(obs.take(angles, axis=1).astype(np.float64).T)
-            elif not obs.flags.f_contiguous and top < width:
-                # a rows-first table: its angle columns in one pass and one
-                # wrap (a strided pass per column reads the whole table each
-                # time); the wrap is elementwise: the same bits
-                ang = wrap_column(obs.take(angles, axis=1)).T
-            else:
-                ang = np.empty((len(angles), n))
-                for j, c in enumerate(angles.tolist()):
-                    ang[j] = wrap_column(obs[:, c] if c < width
-                                         else extra[:, c - width])
         k = _walk()
         flags = k.STOCHASTIC if self.stochastic else 0
         if idx is None:
@@ -865,7 +851,7 @@ class VectorRuntime:
             forced = np.ascontiguousarray(forced, dtype=np.intp)
             flags |= k.FORCED
         out = np.empty(m, dtype=np.int64)
-        if not k.tick(obs, extra, ang, idx, forced, self._state2d, self._done2d,
+        if not k.tick(obs, extra, idx, forced, self._state2d, self._done2d,
                       self.ticks, self.keys, itab, ftab, flags, out):
             return None
         return out

@@ -3,18 +3,23 @@ numpy paths of the vectorized runtime and a plain-Python walk of the same tables
 (the tick's former small-world path, kept here as a reference): the same actions,
 states, done flags and tick counters, tick for tick, for every shipped behavior,
 with deterministic and stochastic leaves, NaN and infinities in the columns,
-angles outside [-pi, pi), subsets of agents, a forced root and extra columns."""
+angles outside [-pi, pi), subsets of agents, a forced root and extra columns; and
+the tick's own wrap of angle columns against ``wrap_angles`` and ``wrap_column``,
+bit for bit, on its own and inside the tick (tests that hold only at one float)."""
 
 from __future__ import annotations
 
 import bisect
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hs
 
 import hfa_marl.vectorized as v
 from hfa_marl import Runner, VectorRuntime
-from hfa_marl.angles import wrap_angles
+from hfa_marl.angles import TWO_PI, wrap_angles
 from hfa_marl.grounding import child_binding
 from hfa_marl.library import load_library
 from hfa_marl.model import DONE_BEHAVIOR, HFA, IDLE
@@ -578,3 +583,168 @@ def test_blocks_of_agents_equal_numpy_and_the_reference(name):
             want.append(refs[i].step(obs[i], hook))
         np.testing.assert_array_equal(a, want, err_msg=f"t {t}")
     same_as_runners(comp, refs)
+
+
+# -- the tick's wrap of angle columns -----------------------------------------------
+
+
+def wrap_edges() -> np.ndarray:
+    """Angles where the wrap's rounding matters: multiples of 2pi and 1-3 ulps
+    either side, +-0.0, tiny and subnormal values of both signs, pi and its
+    float32 rounding, +-4 (wrap_column's short cut bounds), huge values, NaN and
+    the infinities."""
+    out = [0.0, -0.0, 5e-324, -5e-324, 1e-310, -1e-310, 1e-300, -1e-300, 1e-16,
+           -1e-16, -8.9e-16, -1e-15, np.pi, -np.pi, float(np.float32(np.pi)),
+           -float(np.float32(np.pi)), 4.0, -4.0, np.nextafter(4.0, 5.0),
+           np.nextafter(-4.0, -5.0), 1e15, -1e15, 2.0**52, -(2.0**53), 1e17,
+           -1e17, 1e300, -1e300, np.finfo(np.float64).max,
+           -np.finfo(np.float64).max, np.nan, -np.nan, np.inf, -np.inf]
+    for k in [*range(-12, 13), 1000, -1000, 10**6, -(10**6), 2**40, -(2**40)]:
+        x = k * TWO_PI
+        up = down = x
+        for _ in range(3):
+            up, down = np.nextafter(up, np.inf), np.nextafter(down, -np.inf)
+            out += [up, down]
+        out.append(x)
+    return np.array(out, dtype=np.float64)
+
+
+def same_bits(got: np.ndarray, want: np.ndarray) -> None:
+    assert got.dtype == want.dtype == np.float64
+    np.testing.assert_array_equal(got.view(np.uint64), want.view(np.uint64))
+
+
+def kernel_wrap(a: np.ndarray) -> np.ndarray:
+    from hfa_marl import _walk_kernels as k
+
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    out = np.empty_like(a)
+    k.wrap_into(a, out)
+    return out
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
+def test_kernel_wrap_gives_wrap_angles_bits_on_edges_and_dense_random():
+    """The tick's wrap, value by value, as ``wrap_angles`` (checked as integers:
+    -0.0, NaN's bits included): the edge values, dense random angles over a few
+    turns and over many magnitudes, and random bit patterns (every float64)."""
+    rng = np.random.default_rng(21)
+    cases = [wrap_edges(), rng.uniform(-np.pi, np.pi, 200_000),
+             rng.uniform(-40, 40, 200_000),
+             rng.standard_normal(200_000) * 10.0 ** rng.integers(-300, 300, 200_000),
+             rng.integers(0, 2**64, 200_000, dtype=np.uint64).view(np.float64),
+             (rng.integers(-10**6, 10**6, 100_000) * TWO_PI)
+             + rng.integers(-3, 4, 100_000) * 4e-16 * TWO_PI]
+    for a in cases:
+        same_bits(kernel_wrap(a), wrap_angles(a))
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
+@settings(max_examples=500, deadline=None)
+@given(hs.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True))
+def test_kernel_wrap_of_any_float_is_wrap_angles(x):
+    from hfa_marl import _walk_kernels as k
+
+    got = np.array([k.wrap(x)])
+    same_bits(got, wrap_angles(np.array([x])))
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.int64, np.int32])
+def test_kernel_wrap_of_any_column_is_wrap_column(dtype):
+    """Every dtype a column may have, read as the tick reads it (converted to
+    float64): ``wrap_column``'s bits (the numpy paths' wrap) over the world's
+    range [-pi, pi), its short cut's [-4, 4] and beyond, and the edges."""
+    from hfa_marl.vectorized import wrap_column
+
+    rng = np.random.default_rng(22)
+    cases = [rng.uniform(-np.pi, np.pi, 100_000), rng.uniform(-4, 4, 100_000),
+             rng.uniform(-1e4, 1e4, 10_000), wrap_edges(),
+             wrap_edges()[np.abs(wrap_edges()) <= 4]]
+    for x in cases:
+        if np.dtype(dtype).kind == "i":
+            big = np.iinfo(dtype).max
+            x = np.trunc(np.clip(x[np.isfinite(x)], -big, big)).astype(dtype)
+        col = x.astype(dtype)
+        same_bits(kernel_wrap(col.astype(np.float64)), wrap_column(col))
+
+
+def probe_plan(tests: list[tuple[int, bool, float, float]]) -> tuple:
+    """The compiled tick's tables for one node whose next state is the bits of its
+    ``tests`` ((column, angle?, lo, hi) each, <= 4), and whose action is its state:
+    the tick's actions are then each agent's test bits, the first test highest."""
+    k = len(tests)
+    states = 1 << k
+    code = np.arange(states << k)
+    read = [SimpleNamespace(read=SimpleNamespace(source=c, toroidal=a), lo=lo,
+                            hi=hi) for c, a, lo, hi in tests]
+    node = SimpleNamespace(
+        id=0, depth=0, kind=[0] * states, action=list(range(states)), done_state=-1,
+        child=[None] * states,
+        bits=SimpleNamespace(tests=read, next_state=code & (states - 1),
+                             impure=None, leaf=np.zeros(len(code), np.int64)),
+        forest=SimpleNamespace(cdf=np.ones((1, 1)),
+                               cls_state=np.zeros((1, 1), np.int64)))
+    return v._walk_plan([node])
+
+
+def probe(plan: tuple, obs: np.ndarray, extra: np.ndarray) -> np.ndarray:
+    """Every agent's test bits (as an integer) through the compiled tick."""
+    from hfa_marl import _walk_kernels as k
+
+    n = len(obs)
+    out = np.empty(n, dtype=np.int64)
+    assert k.tick(obs, extra, v._NO_ROWS, v._NO_ROWS, np.zeros((1, n), np.int8),
+                  np.zeros((1, n), bool), np.ones(n, np.uint64),
+                  np.zeros(n, np.uint64), *plan, k.ALL_ROWS, out)
+    return out
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("layout", ["C", "F"])
+def test_the_tick_reads_angles_wrapped_to_the_bit(dtype, layout):
+    """Inside the tick: a test ``w <= x < next(w)`` holds only for the wrapped
+    value ``w`` itself, so a tick whose actions are its tests' bits shows, agent by
+    agent, whether its wrap gave exactly ``wrap_angles``' float (the world's
+    column, the same column read as a number beside it, an angle column of
+    ``extra``), for targets ``w`` at the shipped thresholds and the edges, on their
+    preimages a few turns out (an ulp either side) and the edge values; several
+    blocks of agents."""
+    rng = np.random.default_rng(23)
+    edges = wrap_edges()
+    targets = {0.0, float(np.nextafter(TWO_PI, 0)), np.pi, 5e-324}
+    for name in ("forage", "disperse", "forage-search"):
+        for lo_hi in thresholds(runtime_for(name)).values():
+            targets.update(lo_hi)
+    with np.errstate(invalid="ignore"):
+        targets.update(wrap_angles(edges[np.isfinite(edges)]).tolist())
+    # a float32 column holds float32 values: the wraps of those are the targets
+    targets = sorted({float(wrap_angles(np.array([t], dtype).astype(np.float64))[0])
+                      for t in targets if 0 <= t < TWO_PI})
+    turns = np.arange(-6, 7) * TWO_PI
+    hits = 0
+    for w in targets:
+        pre = (w + turns).astype(dtype).astype(np.float64)
+        near = np.concatenate([np.nextafter(pre, np.inf), np.nextafter(pre, -np.inf)])
+        x = np.concatenate([pre, near, edges, rng.uniform(-20, 20, 200)])
+        x = np.tile(x, 1 + 1200 // len(x)).astype(dtype)  # several blocks
+        rng.shuffle(x)
+        nxt = float(np.nextafter(w, np.inf))
+        plan = probe_plan([(0, True, w, nxt), (0, True, -np.inf, w),
+                           (0, False, -np.inf, 0.0), (1, True, w, nxt)])
+        # the table's column 0 and, as column 1, extra's column 0: both x
+        obs = np.array(np.stack([x, -x], axis=1), order=layout)[:, :1]
+        extra = np.array(np.stack([-x, x], axis=1), order=layout)[:, 1:]
+        x64 = x.astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            ref = wrap_angles(x64)
+        hit = (ref == w).astype(np.int64)
+        want = (hit << 3) | ((ref < w).astype(np.int64) << 2) \
+            | ((x64 < 0).astype(np.int64) << 1) | hit
+        got = probe(plan, obs, extra)
+        np.testing.assert_array_equal(got, want, err_msg=f"w {w!r}")
+        hits += bool(hit.any())
+    assert hits >= 0.8 * len(targets)  # most targets have angles wrapped onto them
