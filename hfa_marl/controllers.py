@@ -24,6 +24,11 @@ columns and teams at once:
   a slot, so a controller may take parameters like any behavior
   (``team-mean-distance-to(A)``). All aggregates are continuous.
 
+  Once numba is loaded (a team built a target) the done fractions and the
+  aggregates are one compiled call per aggregated column
+  (:func:`hfa_marl._team_kernels.aggregates`): numpy's operations in numpy's
+  order, the same bits (a min or max over a NaN or a -0.0 goes back to numpy).
+
 **Team targets**: what a team builds from what its members sense, offered to the
 members' behaviors as ground targets. With a world that offers
 :class:`hfa_marl.grounding.Spatial` (where its agents are, where each senses a
@@ -41,7 +46,8 @@ teams with ``share=True`` passes its own targets down: a squad's ``team-food`` i
 then its coordinator's (what any agent of the whole team sees), so targets compose.
 The nearest patch per team is found by compiled loops
 (:mod:`hfa_marl._team_kernels`, numba, imported the first time a team builds a
-target), bit for bit the numpy formulas they replaced; they read the world's own
+target; one call a tick, with no ``np.hypot`` when each team keeps a single
+candidate), bit for bit the numpy formulas they replaced; they read the world's own
 index of what each agent senses when it offers one (``target_positions(...,
 indexed=True)``), rewrite a team's copy of its target for its agents only when
 it changed, and ``relative`` writes the members' columns in place. What depends
@@ -191,6 +197,8 @@ def _takes(method: object, keyword: str) -> bool:
 
 
 _TAKES: dict[tuple[object, str], bool] = {}
+#: ``done`` of the compiled aggregates once the done fractions are written
+_NO_FLAGS = np.zeros(0, dtype=np.bool_)
 #: ``which`` of a world that gives one position per agent (no index)
 _NO_INDEX = np.zeros(0, dtype=np.intp)
 
@@ -594,6 +602,18 @@ class Team:
         self._used_list = [int(c) for c in used]
         self._pairs = [(s, pos[c])
                        for s, c in zip(stat_of, col_of, strict=True)]
+        #: per aggregated member column, its statistics and their columns of the
+        #: teams' rows (the compiled pass, a column at a time; the done fraction
+        #: with the first, or alone when nothing is aggregated)
+        per: dict[int, tuple[list[int], list[int]]] = {}
+        for i, (st, c) in enumerate(zip(stat_of, col_of, strict=True)):
+            got = per.setdefault(c, ([], []))
+            got[0].append(st)
+            got[1].append(1 + i)
+        self._agg_plan = [(c, np.asarray(st, dtype=np.intp),
+                           np.asarray(at, dtype=np.intp))
+                          for c, (st, at) in per.items()] or [
+            (-1, np.zeros(0, np.intp), np.zeros(0, np.intp))]
 
     def _init_index(self) -> None:
         """Index arrays a tick would otherwise re-derive, made once: our agents of
@@ -650,6 +670,10 @@ class Team:
         self._indexed: dict[type, bool] = {}
         #: the kernels may skip ``_ta`` and ``_korder`` (both the identity)
         self._direct = self._tall and self._torder is None
+        #: what sense reads every tick, looked up once
+        self._lower = isinstance(self.world, Team)
+        self._agg_end = len(self.columns) - len(self.targets)
+        self._target_list = list(enumerate(self.targets.items()))
 
     def _teams_of_agents(self) -> np.ndarray:
         if not isinstance(self.world, Team):
@@ -781,9 +805,13 @@ class Team:
         """(n_teams, len(columns)) float64 aggregates, from the bottom world's
         observations (the world as the last action left it). Call once a tick,
         before :meth:`command`."""
-        self._compute_targets(obs)  # before a lower team senses: it may share them
-        if self._all_rows and type(obs) is np.ndarray and not isinstance(
-                self.world, Team):
+        if self.targets:  # before a lower team senses: it may share them
+            self._compute_targets(obs)
+        if self._lower:  # member_rows: the lower teams' rows
+            rows = self.world.sense(obs)  # type: ignore[union-attr]
+            if not self._all_rows:
+                rows = rows[self.members]
+        elif self._all_rows and type(obs) is np.ndarray:
             rows = obs  # member_rows: every row of the bottom world, in order
         else:
             rows = self.member_rows(obs)
@@ -795,21 +823,31 @@ class Team:
         self._sensed, self._lazy = rows, None
         out = np.empty((self.n_teams, len(self.columns)))
         used = self._in_use
-        rt = self._runtimes[used[0]] if len(used) == 1 and used[0] >= 0 else None
-        done = rt.done[0] if rt is not None else self.member_done()
-        # counts of 0/1 are exact in any order: integer sums, then the division
-        # (the float64 sums of member_done()'s reference, bit for bit); compiled
-        # once numba is loaded (one pass instead of a cast, a reduceat, a divide)
-        if _compiled is not None and done.dtype == np.bool_:
-            _compiled.done_fraction(done, self._starts, self.sizes, out)
+        if len(used) == 1:  # one command for every member (the usual case)
+            rt = self._runtimes[used[0]] if used[0] >= 0 else None
+            done = rt.done[0] if rt is not None else self.member_done()
+        else:
+            done = self.member_done()
+        end = self._agg_end
+        kern = _compiled
+        if kern is not None and done.dtype == np.bool_ and rows.dtype in _FLOATS:
+            # compiled once numba is loaded: the done fractions and the aggregates,
+            # a call per column, numpy's operations in numpy's order (counts of
+            # 0/1 are exact in any order: integer sums, then the division)
+            starts, sizes = self._starts, self.sizes
+            for c, stats, at in self._agg_plan:
+                x = rows[:, c] if c >= 0 else done  # done: no column, any array
+                if not kern.aggregates(x, stats, at, starts, sizes, out, done):
+                    self._aggregates(rows, out[:, 1:end])
+                    break
+                done = _NO_FLAGS  # counted once
         else:
             np.divide(np.add.reduceat(done, self._starts, dtype=np.intp),
                       self.sizes, out=out[:, 0])
-        k = len(self.targets)
-        if len(self._used):
-            self._aggregates(rows, out[:, 1:len(self.columns) - k])
-        if k:
-            out[:, len(self.columns) - k:] = self._sees
+            if len(self._used):
+                self._aggregates(rows, out[:, 1:end])
+        if end < out.shape[1]:
+            out[:, end:] = self._sees
         if self._target_cols:  # the members see the team targets too
             self._stage_view(rows)
         return out
@@ -978,20 +1016,20 @@ class Team:
         if not self.targets:
             return
         bottom = self._bottom
-        lowest = not isinstance(self.world, Team)
+        lowest = not self._lower
         outs = self._relative_outs(obs) if lowest else None
         cols = []
         dtypes: list[np.dtype] = []
         shared = self._shared
-        for j, (name, sensed) in enumerate(self.targets.items()):
+        for j, (name, sensed) in self._target_list:
             if shared is not None and name in shared:
                 xy, valid = shared[name]
                 # what the upper team built is the same for all its agents, and a
                 # team of ours lies inside one upper team: one agent says it
-                sees = valid.take(self._tfirst)
+                self._sees[:, j] = valid.take(self._tfirst)
             else:
                 xy, valid, sees = self._team_target(bottom, sensed)  # type: ignore
-            self._sees[:, j] = sees
+                self._sees[:, j] = sees
             if self.share:
                 self.world._shared[name] = (xy, valid)  # type: ignore[union-attr]
             if lowest:
@@ -1033,38 +1071,65 @@ class Team:
         if type(which) is not np.ndarray or which.dtype != np.intp:
             which = np.asarray(which, dtype=np.intp)
         dtype = table.dtype
-        if dtype in _FLOATS and me.dtype in _FLOATS and table.ndim == me.ndim == 2:
-            scratch = self._scratch.get(sensed)
-            if (scratch is None or scratch[4].dtype != dtype
-                    or len(scratch[4]) != len(me)
-                    or len(scratch[6]) < len(table) + 1):
-                m, n = len(self._ta), int(bottom.n_agents)  # type: ignore
-                scratch = self._scratch[sensed] = (
-                    np.empty(m), np.empty(m), np.empty(m, np.int64),
-                    np.empty(m, np.int64),
-                    # (n, 2) column-major: ``relative`` reads x and y as columns
-                    np.empty((2, n), dtype).T, np.empty(n, np.bool_),
-                    # a counter, then per row of the table the tag of the team
-                    # that last counted it (near_indexed)
-                    np.zeros(len(table) + 1, np.int64),
-                    # what xy and valid hold per team (-1: nothing yet)
-                    np.zeros((self.n_teams, 2), dtype),
-                    np.full(self.n_teams, -1, np.int8))
-            dx, dy, cand, team, xy, valid, stamp, held, state = scratch
+        plan = self._scratch.get(sensed)
+        if plan is None or not (plan[0] is dtype and plan[1] is me.dtype
+                                and plan[2] == me.shape and plan[3] > len(table)
+                                and table.ndim == 2):
+            plan = self._target_plan(bottom, sensed, table, me, plan)
+        if plan is not None:
+            args = plan[4]  # the index arrays and the buffers kept across ticks
             k = _compiled if _compiled is not None else _kernels()
-            ta, order, starts, count = self._ta, self._korder, self._kstarts, \
-                self._kcount
-            direct = self._direct
-            got = k.near_indexed(table, which, ok, me, ta, order, starts, count,
-                                 direct, dx, dy, cand, team, stamp)
-            if got >= 0:
+            # the nearest per team and, when each team keeps one candidate (its
+            # nearest without a distance), every agent's copy, in one call
+            got, sees = k.target_indexed(table, which, ok, me, *args)
+            if got == 0:
+                return args[11], args[12], sees
+            if got > 0:
+                (ta, order, starts, count, direct, every, dx, dy, cand, team, _,
+                 xy, valid, held, state) = args
                 h = np.hypot(dx[:got], dy[:got])
                 sees = k.spread_indexed(h, cand, team, got, table, which, ta, order,
-                                        starts, count, len(xy), direct, self._tall,
+                                        starts, count, len(xy), direct, every,
                                         xy, valid, held, state)
                 return xy, valid, sees
         pos = table if not len(which) else _gather(table, which, ok)
         return self._team_target_numpy(bottom, sensed, pos, ok, me)
+
+    def _target_plan(self, bottom: Spatial, sensed: str, table: np.ndarray,
+                     me: np.ndarray, old: tuple | None) -> tuple | None:
+        """What :meth:`_team_target` passes its kernel besides the world's arrays,
+        for these arrays' dtypes and shapes: ``(table dtype, me dtype, me shape,
+        rows the stamps hold, arguments)``, the buffers kept across ticks (fresh
+        ones cost page faults) and made again only when a layout changes; None:
+        positions the kernels do not take (the numpy path)."""
+        dtype = table.dtype
+        if not (dtype in _FLOATS and me.dtype in _FLOATS
+                and table.ndim == me.ndim == 2):
+            return None
+        if old is not None:
+            xy, stamp = old[4][11], old[4][10]
+            if xy.dtype == dtype and len(xy) == len(me) and len(stamp) > len(table):
+                # the same buffers (equal dtypes that are not the same object)
+                plan = self._scratch[sensed] = (dtype, me.dtype, me.shape,
+                                                len(stamp), old[4])
+                return plan
+        m, n = len(self._ta), int(bottom.n_agents)  # type: ignore[attr-defined]
+        stamp = np.zeros(len(table) + 1, np.int64)
+        args = (self._ta, self._korder, self._kstarts, self._kcount, self._direct,
+                self._tall,
+                # the kernels' scratch: offsets, candidates, their rows or teams
+                np.empty(m), np.empty(m), np.empty(m, np.int64),
+                np.empty(m, np.int64),
+                # a counter, then per row of the table the tag of the team that
+                # last counted it (near_indexed)
+                stamp,
+                # (n, 2) column-major: ``relative`` reads x and y as columns
+                np.empty((2, n), dtype).T, np.empty(n, np.bool_),
+                # what xy and valid hold per team (-1: nothing yet)
+                np.zeros((self.n_teams, 2), dtype),
+                np.full(self.n_teams, -1, np.int8))
+        plan = self._scratch[sensed] = (dtype, me.dtype, me.shape, len(stamp), args)
+        return plan
 
     def _team_target_numpy(
         self, bottom: Spatial, sensed: str, pos: np.ndarray | None = None,

@@ -756,3 +756,155 @@ def test_the_member_view_follows_the_layout_of_the_observations(lib):
         assert np.array_equal(got.astype(np.float64), ref.astype(np.float64))
         a = team.command([tick % 2, tick % 2])
         obs, *_ = world.step(a)
+
+
+# ------------------------------------------- compiled aggregates, one call a tick
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+@pytest.mark.parametrize("sizes", [[40], [7, 23, 10], [1] * 40, [3, 150, 1, 9, 300]])
+def test_compiled_aggregates_are_numpys_bits(sizes):
+    """``_team_kernels.aggregates`` against numpy's reduceat formulas (the
+    reference of :meth:`Team._aggregates`), bit for bit: every statistic, teams
+    of 1 to 300 (numpy's pairwise sum splits above 128), float32 and float64,
+    contiguous and strided columns, values with NaN, infinities, signed zeros,
+    integers and wide ranges; where it declines (a NaN or -0.0 under a min or
+    max) only those did; the done fractions as the integer counts."""
+    from hfa_marl import _team_kernels as k
+
+    rng = np.random.default_rng(len(sizes))
+    sizes_ = np.asarray(sizes, np.int64)
+    starts = np.concatenate([[0], np.cumsum(sizes_)[:-1]]).astype(np.intp)
+    n = int(sizes_.sum())
+    declined = 0
+    for trial in range(60):
+        kind = trial % 4
+        if kind == 0:
+            x = rng.standard_normal(n) * 10.0 ** rng.integers(-6, 7, n)
+        elif kind == 1:  # what the world's columns hold: small integers, zeros
+            x = rng.integers(0, 6, n).astype(np.float64)
+        elif kind == 2:
+            x = rng.uniform(-1, 1, n)
+        else:
+            x = rng.choice([0.0, -0.0, 1.0, -1.0, 2.5], n)
+        if trial % 3 == 0:
+            x[rng.random(n) < 0.03] = rng.choice([np.nan, np.inf, -np.inf, -0.0])
+        x = x.astype(rng.choice([np.float32, np.float64]))
+        if trial % 2:  # a strided column of a row-major table
+            x = np.repeat(x[:, None], 3, axis=1)[:, 1]
+        x64 = x.astype(np.float64)
+        ref = {0: np.add.reduceat(x64, starts) / sizes_,
+               1: np.minimum.reduceat(x64, starts),
+               2: np.maximum.reduceat(x64, starts),
+               3: np.add.reduceat((x64 > 0).astype(np.float64), starts) / sizes_}
+        done = rng.random(n) < rng.choice([0.0, 0.3, 1.0])
+        for stats in ([0, 1, 2, 3], [0], [2], [1, 3], [3, 0]):
+            st = np.asarray(stats, np.intp)
+            at = np.arange(1, 1 + len(st), dtype=np.intp)
+            out = np.full((len(starts), 1 + len(st)), 7.0)
+            ok = k.aggregates(x, st, at, starts, sizes_, out, done)
+            frac = np.add.reduceat(done, starts, dtype=np.intp) / sizes_
+            assert np.array_equal(_bits(out[:, 0]), _bits(frac))
+            if not ok:
+                declined += 1
+                assert any(s in (1, 2) for s in stats)
+                assert np.isnan(x64).any() or (
+                    (x64 == 0) & np.signbit(x64)).any()
+                continue
+            for i, s in enumerate(stats):
+                assert np.array_equal(_bits(out[:, 1 + i]), _bits(ref[s])), (
+                    trial, s)
+    assert declined  # the NaN and -0.0 cases were met
+
+
+def test_sense_with_compiled_aggregates_is_the_numpy_sense(lib, monkeypatch):
+    """``Team.sense`` with numba loaded (done fractions and aggregates in one
+    call per column) and without (numpy): the same rows, bit for bit, every
+    statistic of several columns, one and several commands in use."""
+    from hfa_marl import controllers
+
+    controllers._kernels()
+    n = 30
+    world = _world(n)
+    team = Team(world, ["harvest", "deposit"], library=lib,
+                teams=[range(0, 7), range(7, 8), range(8, 30)],
+                aggregate=["food-stored-in-me", "distance-to(nearest-food)",
+                           "food-below-me"])
+    rng = np.random.default_rng(5)
+    obs = world.reset(0)
+    team.reset_members(0)
+    for tick in range(30):
+        seen = obs if tick % 3 else np.ascontiguousarray(obs)
+        if tick % 5 == 4:
+            seen = seen.astype(np.float64)
+            seen[rng.random(seen.shape) < 0.05] = rng.choice([np.nan, -0.0, np.inf])
+        fast = team.sense(seen).copy()
+        with monkeypatch.context() as mp:
+            mp.setattr(controllers, "_compiled", None)
+            slow = team.sense(seen).copy()
+        assert np.array_equal(_bits(fast), _bits(slow)), tick
+        cmd = rng.integers(0, 2, 3) if tick % 4 == 0 else [team.idle] * 3
+        obs, *_ = world.step(team.command(cmd))
+
+
+def test_target_in_one_call_is_the_three_steps():
+    """``target_indexed`` (the nearest per team and, with one survivor a team,
+    every agent's copy in the same call) against ``near_indexed``, ``np.hypot``
+    and ``spread_indexed``: the same targets, flags and held state, on both of
+    its branches (one survivor a team, and several: equal distances)."""
+    from hfa_marl import _team_kernels as k
+
+    rng = np.random.default_rng(77)
+    branches = set()
+    for trial in range(300):
+        n = int(rng.integers(1, 60))
+        rows = int(rng.integers(1, 6))
+        if trial % 3 == 0:  # rows at mirrored places: equal distances, survivors
+            table = np.array([[40.0, 50.0], [60.0, 50.0], [50.0, 40.0],
+                              [50.0, 60.0], [50.0, 50.0]])[:rows]
+            me = np.tile([[50.0, 50.0]], (n, 1))
+        else:
+            table = rng.uniform(0, 100, (rows, 2))
+            me = rng.uniform(0, 100, (n, 2))
+        dtype = rng.choice([np.float32, np.float64])
+        table, me = table.astype(dtype), np.ascontiguousarray(me.astype(dtype).T).T
+        which = rng.integers(0, rows, n).astype(np.intp)
+        ok = rng.random(n) < rng.choice([0.0, 0.3, 1.0])
+        cuts = np.sort(rng.choice(np.arange(1, n), min(n - 1, 3), replace=False)) \
+            if n > 1 else np.zeros(0, np.intp)
+        starts = np.concatenate([[0], cuts]).astype(np.intp)
+        count = np.diff(np.concatenate([starts, [n]])).astype(np.intp)
+        a = np.arange(n, dtype=np.intp)
+        nt = len(starts)
+        outs = []
+        for one in (True, False):
+            bufs = (np.empty(n), np.empty(n), np.empty(n, np.int64),
+                    np.empty(n, np.int64))
+            stamp = np.zeros(rows + 1, np.int64)
+            xy, valid = np.empty((2, n), dtype).T, np.empty(n, np.bool_)
+            held, state = np.zeros((nt, 2), dtype), np.full(nt, -1, np.int8)
+            if one:
+                got, sees = k.target_indexed(table, which, ok, me, a, a, starts, count,
+                                             True, True, *bufs, stamp, xy, valid,
+                                             held, state)
+                branches.add(got == 0)
+                if got > 0:
+                    h = np.hypot(bufs[0][:got], bufs[1][:got])
+                    sees = k.spread_indexed(h, bufs[2], bufs[3], got, table, which, a,
+                                            a, starts, count, n, True, True, xy,
+                                            valid, held, state)
+            else:
+                got = k.near_indexed(table, which, ok, me, a, a, starts, count, True,
+                                     *bufs, stamp)
+                h = np.hypot(bufs[0][:got], bufs[1][:got])
+                sees = k.spread_indexed(h, bufs[2], bufs[3], got, table, which, a, a,
+                                        starts, count, n, True, True, xy, valid,
+                                        held, state)
+            outs.append((xy.copy(), valid.copy(), sees.copy(), held.copy(),
+                         state.copy()))
+        for x, y in zip(*outs, strict=True):
+            assert np.array_equal(x, y), trial
+    assert branches == {True, False}
