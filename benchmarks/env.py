@@ -18,7 +18,8 @@ Targets: dict API >= 3x MAgent2's agent-steps/s at 12,800 agents; batched core
 Agents that meet (bodies, sight, crowd senses; the neighbour grid of
 ``hfa_marl.envs.grid``), in the same run: ``world.step`` at 100,000 agents in a
 1,000 x 1,000 arena (0.1 agents per unit area) plain, with ``sense_agents``, and
-with bodies + ``sense_agents`` + ``sight_range`` (:data:`INTERACT`); the curve of
+with bodies + ``sense_agents`` + ``sight_range`` (:data:`INTERACT`), and where
+the all-on step's time goes (bodies, agent senses, the rest); the curve of
 the all-on world from 1,000 to 1,000,000 agents at that density, with the peak
 bytes per agent of a step at 1,000,000 (tracemalloc); and a dense world (2,000
 agents in 80 x 80: each body's disk covers 25% of the area it has). Targets: all
@@ -36,6 +37,8 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -162,6 +165,7 @@ def bench_interaction(quick: bool) -> list[tuple[str, int, float]]:
             f"{n / rate * 1e3:7.1f} ms/step  (reset {resets[name]:.2f} s; median "
             f"of 5 interleaved rounds of {per_round})"
         )
+    print_parts(worlds["bodies + sense_agents + sight"], draws, per_round * 5)
     ratio = rates["plain"] / rates["bodies + sense_agents + sight"]
     print(
         f"  all interaction on costs {ratio:.1f}x the plain step (target <= 4x: "
@@ -209,6 +213,43 @@ def bench_interaction(quick: bool) -> list[tuple[str, int, float]]:
     rows += bench_jams(quick)
     print()
     return rows
+
+
+def print_parts(world: ForagingWorld, draws: np.ndarray, steps: int) -> None:
+    """Where an all-on step's time goes (medians over ``steps`` steps): the bodies
+    (their grid and the collision kernel), the crowd senses (their grid, the
+    compiled pass, the arctangents) and the rest (the plain world's own step and
+    observation). Timed by wrapping the world's two methods: a few microseconds of
+    timer per step."""
+    parts: dict[str, list[float]] = {"bodies": [], "agent senses": []}
+
+    def timed(name: str, f: Callable[..., Any]) -> Callable[..., Any]:
+        def g(*a: Any) -> Any:
+            t0 = time.perf_counter()
+            out = f(*a)
+            parts[name].append(time.perf_counter() - t0)
+            return out
+
+        return g
+
+    # instance attributes shadow the two methods until deleted below
+    world._resolve_bodies = timed("bodies", world._resolve_bodies)
+    world._agent_columns = timed("agent senses", world._agent_columns)
+    total = []
+    try:
+        for k in range(steps):
+            t0 = time.perf_counter()
+            world.step(draws[k % len(draws)])
+            total.append(time.perf_counter() - t0)
+    finally:
+        del world._resolve_bodies, world._agent_columns  # back to the methods
+    med = {k: float(np.median(v)) * 1e3 for k, v in parts.items()}
+    whole = float(np.median(total)) * 1e3
+    print(
+        f"  of an all-on step ({whole:.1f} ms, median of {steps}): bodies "
+        f"{med['bodies']:.1f} ms, agent senses {med['agent senses']:.1f} ms, the "
+        f"rest {whole - med['bodies'] - med['agent senses']:.1f} ms"
+    )
 
 
 def bench_jams(quick: bool) -> list[tuple[str, int, float]]:

@@ -1,5 +1,6 @@
-"""The neighbour grid's compiled loops (numba), imported only when a world first
-needs agents to meet: a world without bodies or crowd senses never loads numba.
+"""The neighbour grid's compiled loops (numba), imported when a world first needs
+agents to meet (numba itself every world loads: its step and observation are
+compiled, :mod:`hfa_marl.envs._world_kernels`).
 
 Every kernel works on points sorted by cell (:func:`bin_cells`, a stable counting
 sort: by cell row-major, then by index), so the candidates of a point are a few
@@ -143,9 +144,12 @@ def _crowd_pass(order, xs, ys, bounds, nc, r2):  # pragma: no cover - compiled
     same order as one point at a time."""
     n = xs.shape[0]
     big = np.int64(0x7FFFFFFFFFFFFFFF)
-    acc = np.zeros((n, 4))
+    acc = np.empty((n, 4))
     key = acc.view(np.int64)
-    for q in range(n):
+    for q in range(n):  # one pass: zeros, and no nearest yet
+        acc[q, 0] = 0.0
+        acc[q, 1] = 0.0
+        acc[q, 2] = 0.0
         key[q, 3] = big
     m = max(n, 1)
     hp1 = np.empty(m, np.int32)
@@ -445,16 +449,21 @@ def _grow(a, k, cap):  # pragma: no cover - compiled
 
 @_jit
 def _list_from(
-    new, listed, is_new, xb, yb, bounds, nc, size, reach2, pi, pj, k
+    new, state, xb, yb, bounds, nc, size, reach2, pi, pj, k
 ):  # pragma: no cover
     """Append the pairs within ``reach2`` (at the binned positions ``xb, yb``) of
     each sorted point ``new`` whose other end is not listed yet (a pair of two new
-    points once), then mark them listed. Grows ``pi, pj`` as needed; returns them
-    and the new count."""
+    points once), then mark them listed (``state``: 0 not listed, 1 being listed,
+    2 listed; one byte read per candidate). ``pi, pj`` (int32) grow when a point's
+    candidates might not fit; returns them and the new count.
+
+    The candidate loop has no branch: each candidate is written and the count
+    advanced by its test (a branch per candidate, taken at random, cost more)."""
     scale = nc / size
-    for t in range(new.shape[0]):
-        is_new[new[t]] = True
-    for t in range(new.shape[0]):
+    m = new.shape[0]
+    for t in range(m):
+        state[new[t]] = 1
+    for t in range(m):
         q = new[t]
         xi = xb[q]
         yi = yb[q]
@@ -462,24 +471,28 @@ def _list_from(
         qy = min(max(int(np.float64(yi) * scale), 0), nc - 1)
         c0 = max(qx - 1, 0)
         c1 = min(qx + 1, nc - 1)
-        for row in range(max(qy - 1, 0), min(qy + 1, nc - 1) + 1):
+        row0 = max(qy - 1, 0)
+        row1 = min(qy + 1, nc - 1)
+        room = 0  # every candidate of q may be kept
+        for row in range(row0, row1 + 1):
+            room += bounds[row * nc + c1 + 1] - bounds[row * nc + c0]
+        if k + room > pi.shape[0]:
+            cap = max(2 * pi.shape[0], k + room)
+            pi = _grow(pi, k, cap)
+            pj = _grow(pj, k, cap)
+        for row in range(row0, row1 + 1):
             lo = bounds[row * nc + c0]
             hi = bounds[row * nc + c1 + 1]
-            if k + (hi - lo) > pi.shape[0]:
-                cap = 2 * pi.shape[0] + (hi - lo)
-                pi = _grow(pi, k, cap)
-                pj = _grow(pj, k, cap)
             for p in range(lo, hi):
                 dx = xb[p] - xi
                 dy = yb[p] - yi
-                near = dx * dx + dy * dy < reach2
-                keep = near & ~listed[p] & (~is_new[p] | (q < p))
+                st = state[p]
+                keep = (st == 0) | ((st == 1) & (q < p))
                 pi[k] = q
                 pj[k] = p
-                k += keep
-    for t in range(new.shape[0]):
-        listed[new[t]] = True
-        is_new[new[t]] = False
+                k += (dx * dx + dy * dy < reach2) & keep
+    for t in range(m):
+        state[new[t]] = 2
     return pi, pj, k
 
 
@@ -495,12 +508,54 @@ def any_moved(x, y, x0, y0):  # pragma: no cover - compiled
 
 
 @_jit
+def _close_pairs(
+    pi, pj, k, xs, ys, lim2, every, active, sparse, out
+):  # pragma: no cover
+    """Write into ``out`` the pairs ``t < k`` (in order) closer than ``lim2`` and,
+    unless ``every``, with an ``active`` end; return how many. No branch per pair
+    (a branch taken at random costs more than measuring every pair). ``sparse``
+    (few agents active): the active pairs are listed first, a byte per end, and
+    only they are measured."""
+    h = 0
+    if every or not sparse:
+        for t in range(k):
+            i = pi[t]
+            j = pj[t]
+            dx = xs[i] - xs[j]
+            dy = ys[i] - ys[j]
+            out[h] = t
+            h += (dx * dx + dy * dy < lim2) & (every | active[i] | active[j])
+        return h
+    m = 0
+    for t in range(k):
+        out[m] = t
+        m += active[pi[t]] | active[pj[t]]
+    for u in range(m):
+        t = out[u]
+        i = pi[t]
+        j = pj[t]
+        dx = xs[i] - xs[j]
+        dy = ys[i] - ys[j]
+        out[h] = t
+        h += dx * dx + dy * dy < lim2
+    return h
+
+
+@_jit
+def _home(xs, ys, x0, y0, order, q):  # pragma: no cover - compiled
+    """Whether sorted point ``q`` is where its agent started the tick."""
+    o = order[q]
+    return xs[q] == x0[o] and ys[q] == y0[o]
+
+
+@_jit
 def resolve_bodies(
     xb,
     yb,
     order,
-    x0s,
-    y0s,
+    rank,
+    x0,
+    y0,
     bounds,
     nc,
     size,
@@ -516,16 +571,19 @@ def resolve_bodies(
     """Separate overlapping bodies (the rule is ``ForagingWorld._resolve_bodies``'s)
     on a grid's sorted copies: ``rounds`` rounds of pairwise pushes, then up to
     ``max_fix`` passes sending the displaced ends of pairs closer than
-    ``sqrt(lim2)`` back to their start ``(x0s, y0s)`` (sorted order). Returns
-    False when pairs were still too close after the last pass (the caller then
-    sends every agent back); else True, the resolved positions written into
-    ``x, y`` (original order; only the agents that changed are written).
+    ``sqrt(lim2)`` back to their start ``(x0, y0)`` (original order, read through
+    ``order`` for the few agents that are tested or sent back: cheaper than
+    carrying both arrays through the binning). Returns False when pairs were still
+    too close after the last pass (the caller then sends every agent back); else
+    True, the resolved positions written into ``x, y`` (original order; only the
+    agents that changed are written).
 
     The grid is binned at the proposed positions ``xb, yb`` (left as they are;
-    ``x, y`` hold them too) with cells of at least ``reach``. Only pairs with a
-    displaced end can overlap, so an agent's pairs are listed when it is first
-    displaced (moved, then pushed): with most agents standing still, most pairs
-    are never looked at, and the rounds only visit the agents pushed."""
+    ``x, y`` hold them too; ``rank`` maps an agent to its sorted place) with cells
+    of at least ``reach``. Only pairs with a displaced end can overlap, so an
+    agent's pairs are listed when it is first displaced (moved, then pushed):
+    with most agents standing still, most pairs are never looked at, and the
+    rounds only visit the agents pushed."""
     n = xb.shape[0]
     xs = xb.copy()
     ys = yb.copy()
@@ -536,55 +594,62 @@ def resolve_bodies(
     target = np.float32(2.0 * r * (1 + 1e-4))
     reach2 = np.float32(reach * reach)
     two = np.float32(2.0)
-    listed = np.zeros(n, np.bool_)
-    is_new = np.zeros(n, np.bool_)
-    moved = np.empty(n, np.int64)
+    state = np.zeros(n, np.uint8)
+    # the movers in sorted order: flagged at their sorted place in one pass over
+    # the agents (sequential reads), then collected in one pass over the flags
+    flag = np.empty(n, np.bool_)
+    for i in range(n):
+        flag[rank[i]] = (x[i] != x0[i]) | (y[i] != y0[i])
+    moved = np.empty(n, np.int32)
     nm = 0
     for q in range(n):
-        if xs[q] != x0s[q] or ys[q] != y0s[q]:
-            moved[nm] = q
-            nm += 1
-    pi = np.empty(max(1024, 4 * nm), np.int64)
-    pj = np.empty(max(1024, 4 * nm), np.int64)
+        moved[nm] = q
+        nm += flag[q]
+    pi = np.empty(max(1024, 4 * nm), np.int32)
+    pj = np.empty(max(1024, 4 * nm), np.int32)
     pi, pj, k = _list_from(
-        moved[:nm], listed, is_new, xb, yb, bounds, nc, size, reach2, pi, pj, 0
+        moved[:nm], state, xb, yb, bounds, nc, size, reach2, pi, pj, 0
     )
-    px = np.zeros(n)
-    py = np.zeros(n)
+    nl = nm  # agents listed
+    px = np.empty(n)  # an agent's sums start at 0.0 when it is first hit
+    py = np.empty(n)
     hit = np.zeros(n, np.bool_)
-    pushed = np.empty(n, np.int64)
+    pushed = np.empty(n, np.int32)
     # pushed in the last round: after the first round a pair can only be on if
     # an end was (a pair on in a round has both ends pushed; the others keep
     # their positions), so only those pairs are measured again
     prev = np.zeros(n, np.bool_)
+    # every agent the rounds or the fix passes may have moved off its binned
+    # place, once each: the only ones to write back
+    touched = np.zeros(n, np.bool_)
+    tl = np.empty(n, np.int32)
+    nt = 0
     npu = 0
     broke = False
     for rnd in range(rounds):
         ux_ = np.empty(k, np.float32)
         uy_ = np.empty(k, np.float32)
-        on = np.empty(k, np.int64)
+        on = np.empty(k, np.int32)
+        # the pairs closer than 2r (with an end pushed by the last round, after
+        # the first), listed without a branch (in pair order), then the rule
+        sparse = 4 * npu < nl  # few pushed by the last round, of the listed
+        nclose = _close_pairs(pi, pj, k, xs, ys, two_r2, rnd == 0, prev, sparse, on)
         h = 0
-        for t in range(k):
+        for u in range(nclose):
+            t = on[u]
             i = pi[t]
             j = pj[t]
-            if rnd > 0 and not (prev[i] or prev[j]):
-                continue
             ux = xs[i] - xs[j]
             uy = ys[i] - ys[j]
             d2 = ux * ux + uy * uy
-            if not d2 < two_r2:
-                continue
-            if (
-                xs[i] == x0s[i]
-                and ys[i] == y0s[i]
-                and xs[j] == x0s[j]
-                and ys[j] == y0s[j]
-            ):
+            if _home(xs, ys, x0, y0, order, i) and _home(xs, ys, x0, y0, order, j):
                 continue
             d = np.float32(math.sqrt(d2))
             if d == zero32:  # coincident centres: part along the start positions
-                ux = x0s[i] - x0s[j]
-                uy = y0s[i] - y0s[j]
+                oi = order[i]
+                oj = order[j]
+                ux = x0[oi] - x0[oj]
+                uy = y0[oi] - y0[oj]
                 d = np.float32(np.hypot(ux, uy))
             push = (target - d) / (two * d) if d > zero32 else zero32
             on[h] = t
@@ -601,21 +666,25 @@ def resolve_bodies(
         npu = 0
         for u in range(h):
             i = pi[on[u]]
-            px[i] += ux_[u]
-            py[i] += uy_[u]
             if not hit[i]:
                 hit[i] = True
                 pushed[npu] = i
                 npu += 1
+                px[i] = 0.0
+                py[i] = 0.0
+            px[i] += ux_[u]
+            py[i] += uy_[u]
         for u in range(h):
             j = pj[on[u]]
-            px[j] += -ux_[u]
-            py[j] += -uy_[u]
             if not hit[j]:
                 hit[j] = True
                 pushed[npu] = j
                 npu += 1
-        fresh = np.empty(npu, np.int64)
+                px[j] = 0.0
+                py[j] = 0.0
+            px[j] += -ux_[u]
+            py[j] += -uy_[u]
+        fresh = np.empty(npu, np.int32)
         nf = 0
         for t in range(npu):  # each agent on its own: any order
             i = pushed[t]
@@ -638,19 +707,21 @@ def resolve_bodies(
             if not inside:  # a push into an obstacle is undone
                 xs[i] = nx
                 ys[i] = ny
-            px[i] = 0.0
-            py[i] = 0.0
             hit[i] = False
             prev[i] = True
-            if not listed[i]:
+            tl[nt] = i
+            nt += not touched[i]
+            touched[i] = True
+            if state[i] != 2:
                 fresh[nf] = i
                 nf += 1
         if nf:
             # listed in sorted order: the pair order fixes the float64 sums' order
             new = np.sort(fresh[:nf])
             pi, pj, k = _list_from(
-                new, listed, is_new, xb, yb, bounds, nc, size, reach2, pi, pj, k
+                new, state, xb, yb, bounds, nc, size, reach2, pi, pj, k
             )
+            nl += nf
     # the fix passes: every displaced end of a pair closer than sqrt(lim2) goes
     # back to its start (all decided before any moves). A pair can only turn bad
     # when an end was sent back by the last pass (a pair bad in that pass had its
@@ -660,61 +731,66 @@ def resolve_bodies(
     # pushed by it, and none if it pushed nobody.
     restrict = rounds > 0 and lim2 <= two_r2
     if restrict and broke:
-        _write_back(xs, ys, xb, yb, order, x, y)
+        _write_back(xs, ys, xb, yb, order, tl[:nt], x, y)
         return True
     last = prev if restrict else np.zeros(n, np.bool_)
     back = np.zeros(n, np.bool_)
     sent = pushed
-    fresh = np.empty(n, np.int64)
+    fresh = np.empty(n, np.int32)
     ns = npu if restrict else 0
+    close = np.empty(k, np.int32)
     for f in range(max_fix):
         bad = 0
         nb = 0
-        for t in range(k):
+        every = not (f > 0 or restrict)
+        sparse = 4 * ns < nl
+        nclose = _close_pairs(pi, pj, k, xs, ys, lim2, every, last, sparse, close)
+        for u in range(nclose):
+            t = close[u]
             i = pi[t]
             j = pj[t]
-            if (f > 0 or restrict) and not (last[i] or last[j]):
-                continue
-            dx = xs[i] - xs[j]
-            dy = ys[i] - ys[j]
-            if dx * dx + dy * dy < lim2:
-                di = xs[i] != x0s[i] or ys[i] != y0s[i]
-                dj = xs[j] != x0s[j] or ys[j] != y0s[j]
-                if di or dj:
-                    bad += 1
-                    if di and not back[i]:
-                        back[i] = True
-                        fresh[nb] = i
-                        nb += 1
-                    if dj and not back[j]:
-                        back[j] = True
-                        fresh[nb] = j
-                        nb += 1
+            di = not _home(xs, ys, x0, y0, order, i)
+            dj = not _home(xs, ys, x0, y0, order, j)
+            if di or dj:
+                bad += 1
+                if di and not back[i]:
+                    back[i] = True
+                    fresh[nb] = i
+                    nb += 1
+                if dj and not back[j]:
+                    back[j] = True
+                    fresh[nb] = j
+                    nb += 1
         if not bad:
-            _write_back(xs, ys, xb, yb, order, x, y)
+            _write_back(xs, ys, xb, yb, order, tl[:nt], x, y)
             return True
         for t in range(ns):
             last[sent[t]] = False
         for t in range(nb):
             i = fresh[t]
-            xs[i] = x0s[i]
-            ys[i] = y0s[i]
+            o = order[i]
+            xs[i] = x0[o]
+            ys[i] = y0[o]
             back[i] = False
             last[i] = True
+            tl[nt] = i
+            nt += not touched[i]
+            touched[i] = True
         sent, fresh = fresh, sent
         ns = nb
     return False
 
 
 @_jit
-def _write_back(xs, ys, xb, yb, order, x, y):  # pragma: no cover - compiled
-    """Write the sorted positions that changed (bit for bit: -0.0 is not 0.0)
-    back to their agents' places in ``x, y``."""
+def _write_back(xs, ys, xb, yb, order, touched, x, y):  # pragma: no cover
+    """Write the sorted positions ``touched`` that changed (bit for bit: -0.0 is
+    not 0.0) back to their agents' places in ``x, y``."""
     xv = xs.view(np.int32)
     yv = ys.view(np.int32)
     xbv = xb.view(np.int32)
     ybv = yb.view(np.int32)
-    for q in range(xs.shape[0]):
+    for t in range(touched.shape[0]):
+        q = touched[t]
         if xv[q] != xbv[q] or yv[q] != ybv[q]:
             o = order[q]
             x[o] = xs[q]

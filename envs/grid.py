@@ -13,8 +13,10 @@ pass is a loop over candidates with a test per pair, which numpy can only do as
 version of this module did exactly that: ~70 ms a step for the crowd senses of
 100,000 agents, ~20 ms for their bodies; compiled, ~11 and ~5 ms, with the same
 bits; now ~7 ms for the senses with the world's five agent columns
-(:func:`agent_columns`) and ~4 ms for the bodies). Numba is imported the first
-time a grid is built, so a world whose agents never meet never loads it.
+(:func:`agent_columns`) and ~4.5 ms for the bodies, binning included). The
+kernels module is imported the first time a grid is built; numba itself is
+loaded by every world anyway (its step and observation are compiled too,
+:mod:`hfa_marl.envs._world_kernels`).
 
 Crowding costs time, never memory: a jam of k points in one cell is k**2 / 2
 distance checks in a loop (no candidate arrays), and bodies bound the density.

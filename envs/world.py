@@ -622,9 +622,10 @@ class ForagingWorld:
             grid, radius, cfg.sight_range, c, s, self.no_food_distance, out
         )
         self._agent_cache = (j, count, cx, cy)
+        k = _grid._k()
         for ang, ly in ((out[1], ly_near), (out[4], ly_crowd)):
             np.arctan2(ly, ang, out=ang)
-            np.putmask(ang, ang >= PI32, -PI32)  # as _target: -pi, not +pi
+            k.fold_pi(ang, PI32)  # as _target: -pi, not +pi (one compiled pass)
 
     # ------------------------------------------------------ spatial protocol
     def target_positions(
@@ -838,15 +839,18 @@ class ForagingWorld:
             return
         slack = max(math.sqrt(2.0) * r, cfg.speed) * (1 + 1e-6)
         reach = 2 * r + 2 * slack + 1e-6 * cfg.arena_size
-        grid = _grid.Grid(x, y, cfg.arena_size, reach, carry=(x0, y0))
-        x0s, y0s = grid.carried
+        grid = _grid.Grid(x, y, cfg.arena_size, reach, with_rank=True)
         # on the grid's sorted copies: the two ends of a pair are near in memory;
-        # the kernel writes the agents it displaced back into (x, y) itself
+        # the kernel reads the start positions through the order, and writes the
+        # agents it displaced back into (x, y) itself
         obstacles = self._obstacles.astype(np.float64).reshape(-1, 3)
         lim = np.float32(min_distance(r) ** 2)
         ok = _grid._k().resolve_bodies(
-            grid.xs, grid.ys, grid.order, x0s, y0s, grid.bounds, grid.nc, grid.size,
-            reach, r, obstacles, COLLISION_ROUNDS, _MAX_FIX_PASSES, lim, x, y,
+            grid.xs, grid.ys, grid.order, grid.rank,
+            np.ascontiguousarray(x0, dtype=np.float32),
+            np.ascontiguousarray(y0, dtype=np.float32), grid.bounds, grid.nc,
+            grid.size, reach, r, obstacles, COLLISION_ROUNDS, _MAX_FIX_PASSES, lim,
+            x, y,
         )
         if not ok:
             x[:] = x0

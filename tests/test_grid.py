@@ -291,6 +291,7 @@ def reference_resolve(world, x0, y0, x, y):
         (400, 40.0, 0.6, 2, 1.0),  # with obstacles
         (300, 30.0, 0.5, 0, 0.0),  # neighbours proposing the same spot
         (52, 12.0, 0.6, 0, 1.0),  # a jam: rounds leave overlaps, fix passes
+        (1500, 110.0, 0.5, 3, 1.0),  # many cells: movers far apart in memory
     ],
 )
 def test_bodies_kernel_matches_the_plain_rule(n, size, radius, obstacles, spread):
