@@ -21,10 +21,11 @@ Agents that meet (bodies, sight, crowd senses; the neighbour grid of
 with bodies + ``sense_agents`` + ``sight_range`` (:data:`INTERACT`), and where
 the all-on step's time goes (bodies, agent senses, the rest); the curve of
 the all-on world from 1,000 to 1,000,000 agents at that density, with the peak
-bytes per agent of a step at 1,000,000 (tracemalloc); and a dense world (2,000
-agents in 80 x 80: each body's disk covers 25% of the area it has). Targets: all
-interaction on costs at most 4x the plain step and stays >= 5 M agent-steps/s;
-cost close to linear in n.
+bytes per agent of a step at 1,000,000 (tracemalloc, which sees numpy's
+allocations, and the resident set's high-water mark, which also sees numba's); and a
+dense world (2,000 agents in 80 x 80: each body's disk covers 25% of the area it
+has). Targets: all interaction on costs at most 4x the plain step and stays >= 5 M
+agent-steps/s; cost close to linear in n.
 
 Run: ``python benchmarks/env.py`` (``--quick`` for fewer steps).
 """
@@ -118,6 +119,46 @@ def bytes_per_agent(n: int, **kw: object) -> float:
     return peak / n, base / n
 
 
+def _status(key: str) -> int:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(key + ":"):
+                return int(line.split()[1]) * 1024
+    raise OSError(f"no {key} in /proc/self/status")
+
+
+def resident_bytes_per_agent(n: int, **kw: object) -> float | None:
+    """The resident set's peak while making the world, resetting it and stepping it
+    twice, above what the process held before (numba and its kernels loaded on a
+    small world first), per agent, in a fresh process: this counts what numba's
+    kernels allocate, which tracemalloc does not see. None without Linux's /proc."""
+    import json
+    import subprocess
+
+    code = (
+        "import json, sys, numpy as np\n"
+        "from hfa_marl.envs import ForagingWorld\n"
+        "def status(key):\n"
+        "    for line in open('/proc/self/status'):\n"
+        "        if line.startswith(key + ':'):\n"
+        "            return int(line.split()[1]) * 1024\n"
+        "kw = json.loads(sys.argv[1]); n = int(sys.argv[2])\n"
+        "w = ForagingWorld(n_agents=10, **{**kw, 'arena_size': 30.0}); w.reset(0)\n"
+        "w.step(np.zeros(10, dtype=np.int64))\n"
+        "act = np.random.default_rng(0).integers(0, 6, size=n)\n"
+        "open('/proc/self/clear_refs', 'w').write('5')\n"
+        "r0 = status('VmRSS')\n"
+        "w = ForagingWorld(n_agents=n, **kw); w.reset(0); w.step(act); w.step(act)\n"
+        "print(status('VmHWM') - r0)\n"
+    )
+    try:
+        out = subprocess.run([sys.executable, "-c", code, json.dumps(kw), str(n)],
+                             capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return int(out.split()[-1]) / n
+
+
 def bench_interaction(quick: bool) -> list[tuple[str, int, float]]:
     """The rows and curve of agents that meet (printed as they come)."""
     n = 100_000
@@ -197,10 +238,19 @@ def bench_interaction(quick: bool) -> list[tuple[str, int, float]]:
     )
     plain_peak, plain_state = bytes_per_agent(m, arena_size=arena_for(m), **WORLD_KW)
     print(
-        f"  bytes per agent at {m:,} (tracemalloc): all on: step peak {peak:,.0f} "
-        f"+ held {state:,.0f}; plain: step peak {plain_peak:,.0f} + held "
-        f"{plain_state:,.0f}"
+        f"  bytes per agent at {m:,} (tracemalloc, numpy's allocations only): all on: "
+        f"step peak {peak:,.0f} + held {state:,.0f}; plain: step peak "
+        f"{plain_peak:,.0f} + held {plain_state:,.0f}"
     )
+    res = resident_bytes_per_agent(m, arena_size=arena_for(m),
+                                   **{**WORLD_KW, **INTERACT})
+    res_plain = resident_bytes_per_agent(m, arena_size=arena_for(m), **WORLD_KW)
+    if res is not None and res_plain is not None:
+        print(
+            f"  bytes per agent at {m:,} (peak resident set of a fresh process making "
+            f"the world and stepping it twice, numba's allocations included): all "
+            f"on {res:,.0f}; plain {res_plain:,.0f}"
+        )
     print("  dense: 2,000 agents in 80 x 80 (0.31 per unit area):")
     for name, kw in variants:
         w = ForagingWorld(n_agents=2000, arena_size=80.0, **{**WORLD_KW, **kw})
