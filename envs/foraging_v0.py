@@ -57,8 +57,10 @@ sense.
 
 Neighbours. Collisions, ``nearest-agent`` and the crowd columns share one uniform
 neighbour grid (``hfa_marl.envs.grid``: agents sorted by cell into cells at least as
-wide as the radius, each pair met once in a compiled loop; numba is imported the
-first time a world with bodies or crowd senses steps).
+wide as the radius, each pair met once in a compiled loop). The world's step and
+observation are compiled too (numba, imported by a world's first reset; the first
+run after an install compiles the kernels, later processes load them from numba's
+cache).
 
 Observations. Each agent's observation is a float32 row of the step's one fresh
 observation array (a view, not a copy: the world never writes into it again, so a
