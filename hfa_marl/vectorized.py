@@ -20,7 +20,8 @@ those of :mod:`hfa_marl.runtime`, and so are the random draws (:mod:`hfa_marl.rn
 counter-based, so computing a row that is not at a node changes nothing), so both give
 the same actions tick for tick.
 
-When every node has a bit table (and no hand-written transition), the whole tick is
+When every node has a bit table (and no hand-written transition), and all nodes
+share one state dtype (the shipped behaviors do), the whole tick is
 instead one compiled call (:mod:`hfa_marl._walk_kernels`, numba, imported on first
 use) over the same tables, by blocks of agents: the same work node by node, fused,
 in cache, with no per-call cost (a handful of agents paid numpy's per call, many
@@ -693,6 +694,22 @@ class VectorRuntime:
         self._bases: dict[tuple[int, int], np.ndarray] = {}
         self._plans: dict[int, tuple] = {}
         self._walk_tables: tuple | None = None  # (the root's Bits, _walk_plan)
+
+    def __getstate__(self) -> dict:
+        # the per-node lists are views of the 2-D tables the compiled tick writes:
+        # a copy or a pickle must make them views of *its* tables again (copied one
+        # by one they would be arrays of their own, stale after the copy's next tick)
+        d = self.__dict__.copy()
+        if d.get("_state2d") is not None:
+            del d["state"]
+        del d["done"]
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        self.__dict__.update(d)
+        if self._state2d is not None:
+            self.state = list(self._state2d)
+        self.done = list(self._done2d)
 
     def step(
         self,

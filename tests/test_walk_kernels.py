@@ -451,6 +451,35 @@ def test_state_lists_are_views_the_compiled_tick_reads_and_writes():
     assert all(a.base is rt.state[0].base for a in rt.state)
 
 
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_runtime_keeps_its_state_lists_views_of_its_own_tables(how):
+    """A copy (or unpickled runtime) made mid-run ticks on as the original does, and
+    its ``state``/``done`` lists are rows of *its* tables: copied one by one they
+    would be arrays of their own, stale after the copy's next compiled tick."""
+    import copy
+    import pickle
+
+    hfa = LIBRARY["forage"]
+    _, columns, actions = schema_for(hfa)
+    world = (columns, actions)
+    n = 12
+    rt = VectorRuntime(hfa, world)
+    rt.reset(agent_keys(3, n))
+    rng = np.random.default_rng(5)
+    cuts = thresholds(rt)
+    obs = [random_obs(rng, n, len(columns), cuts, angle_columns(rt)) for _ in range(60)]
+    for o in obs[:30]:
+        compiled_step(rt, o)
+    cp = copy.deepcopy(rt) if how == "deepcopy" else pickle.loads(pickle.dumps(rt))
+    assert all(a.base is cp._state2d for a in cp.state)
+    assert all(a.base is cp._done2d for a in cp.done)
+    for o in obs[30:]:
+        np.testing.assert_array_equal(compiled_step(cp, o), compiled_step(rt, o))
+        for a, b in zip(cp.state + cp.done, rt.state + rt.done, strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert [cp.paths(i) for i in range(n)] == [rt.paths(i) for i in range(n)]
+
 def test_kernel_uniform_gives_rng_bits():
     k = pytest.importorskip("hfa_marl._walk_kernels")
     rng = np.random.default_rng(0)
