@@ -52,9 +52,25 @@ import math
 import numba as nb
 import numpy as np
 
-from hfa_marl.envs.world import _PARAM_NAMES, ACTIONS, RAYS
+from hfa_marl.envs import world as _world
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+#: The world's constants these kernels are compiled with, written out in this file:
+#: numba bakes globals into the machine code it caches, and its cache is keyed on
+#: this file alone, so a change made only in ``world.py`` would run stale code.
+#: Importing checks that they still are the world's (change both together).
+_PARAM_NAMES = ("pi", "two_pi", "below_pi", "size", "station_r", "patch_r2",
+                "sight2", "half", "cap", "r2", "eps", "inv0", "far")
+ACTIONS = ("forward", "rotate-left", "rotate-right", "load-food", "unload-food", "idle")
+RAYS = (("range-ahead", 0.0), ("range-ahead-left", math.pi / 4),
+        ("range-ahead-right", -math.pi / 4), ("range-left", math.pi / 2),
+        ("range-right", -math.pi / 2))
+if (_world._PARAM_NAMES, _world.ACTIONS, _world.RAYS) != (_PARAM_NAMES, ACTIONS, RAYS):
+    raise RuntimeError(
+        "envs/_world_kernels.py: its copy of the world's parameter names, actions or "
+        "rays differs from envs/world.py's; numba's cache sees only this file, so "
+        "change both together")
 
 #: Indices into the float32 parameter vector (``world._params``).
 PI, TWO_PI, BELOW_PI, SIZE, STATION_R, PATCH_R2, SIGHT2, HALF, CAP, R2, EPS, INV0, \

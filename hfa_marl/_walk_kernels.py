@@ -31,11 +31,24 @@ decisions are bit for bit the reference's (``tests/test_walk_kernels.py``).
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
-from hfa_marl.angles import TWO_PI
-from hfa_marl.rng import DRAWS_PER_TICK
+from hfa_marl import angles as _angles
+from hfa_marl import rng as _rng
+
+#: Constants of other modules these kernels are compiled with, written out in this
+#: file: numba bakes globals into the machine code it caches, and its cache is keyed
+#: on this file alone. Importing checks that they still are the other modules'.
+TWO_PI = 2.0 * math.pi
+DRAWS_PER_TICK = 64
+if (_angles.TWO_PI, _rng.DRAWS_PER_TICK) != (TWO_PI, DRAWS_PER_TICK):
+    raise RuntimeError(
+        "hfa_marl/_walk_kernels.py: its copy of TWO_PI or DRAWS_PER_TICK differs from "
+        "hfa_marl.angles / hfa_marl.rng; numba's cache sees only this file, so change "
+        "both together")
 
 _jit = nb.njit(cache=True, nogil=True)
 
