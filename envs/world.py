@@ -56,11 +56,6 @@ _EPS = 1e-4  # slack of obstacle ray hits, see _world_kernels.observe
 COLLISION_ROUNDS = 4
 #: Passes that put still-overlapping bodies back before all movers are put back.
 _MAX_FIX_PASSES = 32
-#: The previous numpy observation pass's switch between (patches, n) / (rays, n)
-#: arrays and one patch or ray at a time; the compiled pass has one loop for every
-#: agent count. Kept for the tests that set them; read by no code here.
-_BATCH_PATCHES = 4096
-_BATCH_RAYS = 4096
 _INTP = np.dtype(np.intp)
 _NO_PROP = np.zeros((2, 0), dtype=np.float32)
 #: The compiled kernels (:mod:`hfa_marl.envs._world_kernels`), loaded (numba
@@ -892,6 +887,11 @@ class ForagingWorld:
                 f"actions must have shape ({n},), one per agent. Got shape {a.shape}."
             )
         kind = a.dtype.kind
+        if kind != "b" and isinstance(actions, list | tuple):
+            # np.asarray made a True among numbers the action 1: not an action
+            for k, v in enumerate(actions):
+                if isinstance(v, bool | np.bool_):
+                    raise ValueError(invalid_action_message(agent_id(k), v))
         if kind == "b":  # True is not an action (the dict path's rule too)
             bad = np.ones(n, dtype=bool)
         elif kind in "iu":

@@ -295,9 +295,15 @@ def test_missing_action_and_world_shape_errors():
         w.step([0, 0])
     with pytest.raises(ValueError, match="agent_2: action 7"):
         w.step(np.array([0, 1, 7]))
-    # numpy ints, bools and integral floats are accepted
+    # numpy ints and integral floats are accepted; a bool is not an action, in an
+    # array or among numbers in a list (which np.asarray would turn into 1)
     w.step(np.array([0, 1, 2], dtype=np.int8))
     w.step(np.array([0.0, 1.0, 5.0]))
+    before = w.positions.copy()
+    for bad in ([0, True, 1], (2, 0, np.True_), np.array([True, False, True])):
+        with pytest.raises(ValueError, match=r"agent_\d: action (True|np\.True_)"):
+            w.step(bad)
+    np.testing.assert_array_equal(w.positions, before)
 
 
 @pytest.mark.parametrize(
