@@ -1005,12 +1005,6 @@ class Team:
         self._plans[key] = (buf, self._in_place, outs)
         return outs
 
-    def _relative_out(self, obs: np.ndarray, j: int
-                      ) -> tuple[np.ndarray, np.ndarray] | None:
-        """Team target ``j``'s pair of :meth:`_relative_outs`."""
-        outs = self._relative_outs(obs)
-        return None if outs is None else outs[j]
-
     def _compute_targets(self, obs: np.ndarray) -> None:
         """Each team target of each team, and what each member sees of it."""
         if not self.targets:

@@ -182,10 +182,11 @@ def _edge_obs(rng, n, world, thresholds):
 
 @pytest.fixture(params=["scalar", "matrix", "bucket", "per-test", "gathered"])
 def small_path(request, monkeypatch):
-    """Every way the compiled runtime runs a tick: agent by agent (a handful of
-    agents), each node's tests all at once (a few hundred), one search per column
-    (a few thousand), one test at a time on every row, one test at a time on the
-    rows at the node only (gathered: a node few agents are at, many agents)."""
+    """Every way the runtime runs a tick: the compiled bit-table tick ("scalar":
+    the name of the plain-Python walk it replaced), and the numpy passes: each
+    node's tests all at once (a few hundred agents), one search per column (a few
+    thousand), one test at a time on every row, one test at a time on the rows at
+    the node only (gathered: a node few agents are at, many agents)."""
     import hfa_marl.vectorized as v
 
     monkeypatch.setattr(v, "_GATHER_SHARE", 1.0 if request.param == "gathered"
