@@ -161,6 +161,9 @@ class ForagingWorld:
         # a copied world's would be copies)
         self._near = np.zeros(n, dtype=np.intp)
         self._flags = np.zeros((3, n), dtype=bool)  # inside, under, seen
+        #: ``relative``'s scratch (the rotated y), kept: a fresh one a call
+        #: costs page faults
+        self._ly = np.empty(0, dtype=np.float32)
         self._arena = np.zeros(n, dtype=np.intp)  # one arena: every agent's is 0
         self._bodies = config.agent_radius > 0
         r = np.float32(config.patch_radius)
@@ -713,10 +716,13 @@ class ForagingWorld:
         the values of a target nothing senses (``no_food_distance`` and 0.0).
         ``out``: two (n,) float32 arrays to write them into (a team's columns of
         its members' rows: no copy), returned."""
-        self._require_reset()
-        n = self.n_agents
+        if self._layout is None:
+            self._require_reset()
+        n = self._config.n_agents
         pts = np.asarray(points, dtype=np.float32).reshape(n, 2)
-        ok = np.asarray(valid, dtype=bool).reshape(n)
+        ok = valid
+        if type(ok) is not np.ndarray or ok.dtype != np.bool_ or ok.shape != (n,):
+            ok = np.asarray(valid, dtype=bool).reshape(n)
         x, y = self._pos
         if self._stale:
             c = np.cos(self._h)
@@ -735,15 +741,18 @@ class ForagingWorld:
             # many agents (a team's members): _target's formulas in one compiled
             # pass (numba, loaded here), the arctangent numpy's; the same bits
             k = _grid._k()
-            ly = np.empty(n, dtype=np.float32)
+            ly = self._ly
+            if ly.shape != (n,):
+                ly = self._ly = np.empty(n, dtype=np.float32)
             k.frames(pts[:, 0], pts[:, 1], x, y, c, s, dist, ang, ly)
             np.arctan2(ly, ang, out=ang)
             k.fold_pi(ang, PI32)  # as _target: -pi, not +pi
         else:
             _target(pts[:, 0], pts[:, 1], x, y, c, s, dist, ang)
-        if not ok.all():
-            dist[~ok] = self.no_food_distance
-            ang[~ok] = 0.0
+        if np.count_nonzero(ok) != n:  # (faster than ok.all())
+            off = ~ok
+            dist[off] = self.no_food_distance
+            ang[off] = 0.0
         return dist, ang
 
     # ------------------------------------------------------------------- step

@@ -475,6 +475,40 @@ def test_relative_compiled_and_in_place_are_the_numpy_bits():
         world.relative(pts, valid, out=(np.empty(n), np.empty(n)))
 
 
+def test_relative_kept_scratch_and_valid_forms_are_the_numpy_bits():
+    """``relative`` keeps its scratch across calls (and a copied world its own):
+    every call still gives ``_target``'s bits, with every target valid (no
+    sentinel written), none valid, or some; the results are never the scratch."""
+    import copy
+
+    from hfa_marl.envs.world import _target
+
+    n = 1500
+    world = _world(n)
+    world.reset(4)
+    rng = np.random.default_rng(9)
+    seen = []
+    for trial in range(6):
+        w = world if trial < 4 else copy.deepcopy(world)
+        w.step(rng.integers(0, 3, n))
+        pts = rng.uniform(-50, 150, (n, 2)).astype(np.float32)
+        valid = (np.ones(n, bool), np.zeros(n, bool), rng.random(n) < 0.5)[trial % 3]
+        x, y = w._pos
+        c, s = np.cos(w._h), np.sin(w._h)
+        d_ref = np.empty(n, np.float32)
+        a_ref = np.empty(n, np.float32)
+        _target(pts[:, 0], pts[:, 1], x, y, c, s, d_ref, a_ref)
+        d_ref[~valid] = w.no_food_distance
+        a_ref[~valid] = 0.0
+        for out in (None, (np.empty(n, np.float32), np.empty(n, np.float32))):
+            d, a = w.relative(pts, valid, out=out)
+            assert np.array_equal(d, d_ref) and np.array_equal(a, a_ref)
+            assert not np.shares_memory(d, w._ly) and not np.shares_memory(a, w._ly)
+            seen.append((d.copy(), a.copy(), d, a))
+    for d0, a0, d, a in seen:  # later calls wrote none of the returned arrays
+        assert np.array_equal(d0, d) and np.array_equal(a0, a)
+
+
 def test_aggregates_agree_with_the_reference(lib):
     """The per-column aggregates against the one-table reference, every
     statistic, values with NaN, infinities, signed zeros and wide ranges."""
