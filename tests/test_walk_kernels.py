@@ -242,6 +242,20 @@ def same_as_runners(rt: VectorRuntime, refs: list[Runner]) -> None:
             node, ref = node.child[s], ref.children.get(s)
 
 
+def three_runtimes(hfa: HFA, world: tuple, bind: dict, keys: np.ndarray
+                   ) -> tuple[VectorRuntime, VectorRuntime, list[Runner]]:
+    """A runtime for the compiled tick, one for the numpy passes, and one reference
+    Runner per agent, all started on ``keys``."""
+    comp = VectorRuntime(hfa, world, bind=bind)
+    nump = VectorRuntime(hfa, world, bind=bind)
+    comp.reset(keys)
+    nump.reset(keys)
+    refs = [Runner(hfa, world, bind=bind) for _ in keys]
+    for r, k in zip(refs, keys, strict=True):
+        r.reset(int(k))
+    return comp, nump, refs
+
+
 def runtime_for(name: str, **kw) -> VectorRuntime:
     hfa = LIBRARY[name]
     bind, columns, actions = schema_for(hfa)
@@ -319,13 +333,7 @@ def test_compiled_subsets_forced_root_and_extra_columns(name):
     world = (columns, actions)
     n = 17
     keys = agent_keys(3, n)
-    comp = VectorRuntime(hfa, world, bind=bind)
-    nump = VectorRuntime(hfa, world, bind=bind)
-    comp.reset(keys)
-    nump.reset(keys)
-    refs = [Runner(hfa, world, bind=bind) for _ in range(n)]
-    for r, k in zip(refs, keys, strict=True):
-        r.reset(int(k))
+    comp, nump, refs = three_runtimes(hfa, world, bind, keys)
     cuts = thresholds(comp)
     angles = angle_columns(comp)
     rng = np.random.default_rng(9)
@@ -578,13 +586,7 @@ def test_blocks_of_agents_equal_numpy_and_the_reference(name):
     world = (columns, actions)
     n = 2 * BLOCK + 277
     keys = agent_keys(11, n)
-    comp = VectorRuntime(hfa, world, bind=bind)
-    nump = VectorRuntime(hfa, world, bind=bind)
-    comp.reset(keys)
-    nump.reset(keys)
-    refs = [Runner(hfa, world, bind=bind) for _ in range(n)]
-    for r, k in zip(refs, keys, strict=True):
-        r.reset(int(k))
+    comp, nump, refs = three_runtimes(hfa, world, bind, keys)
     cuts = thresholds(comp)
     angles = angle_columns(comp)
     rng = np.random.default_rng(12)
